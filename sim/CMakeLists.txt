@@ -1,0 +1,11 @@
+# sim: scenarios, the offline simulator and its outputs. Depends on control/.
+add_library(sim
+  scenario.cpp
+  simulator.cpp
+  outputs.cpp
+  svg_plot.cpp)
+target_include_directories(sim PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(sim PUBLIC control nlohmann_json::nlohmann_json)
+
+add_executable(testbed-sim testbed_sim_main.cpp)
+target_link_libraries(testbed-sim PRIVATE sim)

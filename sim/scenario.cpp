@@ -1,0 +1,526 @@
+#include "sim/scenario.h"
+
+#include <algorithm>
+#include <cerrno>
+#include <charconv>
+#include <climits>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <initializer_list>
+#include <numbers>
+#include <set>
+#include <string_view>
+
+#include "control/check.h"
+
+namespace testbed::sim {
+namespace {
+
+using nlohmann::json;
+
+constexpr double kMaxDuration = 1e7;  // [s]; keeps tick counts far from overflow
+constexpr int kMaxControlRate = 100000, kMaxSubsteps = 1000, kMaxStreamRate = 1000;
+constexpr std::size_t kMaxNameLength = 32;
+
+std::string num(double v) {
+  char buf[32];
+  return std::string(buf, std::to_chars(buf, buf + sizeof buf, v).ptr);
+}
+
+// 'text', escaped so that a message stays one line.
+std::string in_quotes(const std::string& s) {
+  std::string d = json(s).dump(-1, ' ', false, json::error_handler_t::replace);
+  d.front() = d.back() = '\'';
+  return d;
+}
+
+bool valid_name(const std::string& s) {
+  return !s.empty() && s.size() <= kMaxNameLength && std::all_of(s.begin(), s.end(), [](char c) {
+    return (c >= 'A' && c <= 'Z') || (c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') || c == '_' ||
+           c == '-';
+  });
+}
+
+std::string agent_path(std::size_t i, const char* field) {
+  return "agents[" + std::to_string(i) + "]." + field;
+}
+
+// A JSON value and where it sits in the scenario; every error names that place.
+class Reader {
+ public:
+  Reader(const json& j, std::string path, const std::string& source)
+      : j_(j), path_(std::move(path)), source_(source) {}
+
+  const json& value() const { return j_; }
+  [[noreturn]] void fail(const std::string& detail) const {
+    throw ScenarioError(source_, path_, detail);
+  }
+  // A control:: validate() message "field: detail", reported at "<path>.field".
+  [[noreturn]] void fail_field(std::string_view msg) const {
+    const auto colon = msg.find(": ");
+    if (colon == std::string_view::npos) fail(std::string(msg));
+    throw ScenarioError(source_, join(std::string(msg.substr(0, colon))),
+                        std::string(msg.substr(colon + 2)));
+  }
+  template <class F>
+  void validated(F&& validate) const {
+    try {
+      validate();
+    } catch (const std::invalid_argument& e) {
+      fail_field(e.what());
+    }
+  }
+
+  // An object; with `allowed`, every key must be one of them.
+  void expect_object() const {
+    if (!j_.is_object()) fail("expected an object");
+  }
+  void expect_object(std::initializer_list<std::string_view> allowed) const {
+    expect_object();
+    for (const auto& [key, v] : j_.items())
+      if (std::find(allowed.begin(), allowed.end(), key) == allowed.end())
+        child(key).fail("unknown key");
+  }
+  Reader child(const std::string& key) const {
+    return {j_.at(key), join(valid_name(key) ? key : in_quotes(key)), source_};
+  }
+  std::optional<Reader> get(const std::string& key) const {
+    if (!j_.contains(key)) return std::nullopt;
+    return child(key);
+  }
+  Reader at(const std::string& key) const {
+    if (!j_.contains(key)) Reader(j_, join(key), source_).fail("required");
+    return child(key);
+  }
+  Reader operator[](std::size_t i) const {
+    return {j_.at(i), path_ + "[" + std::to_string(i) + "]", source_};
+  }
+
+  double number() const {
+    if (!j_.is_number()) fail("expected a number");
+    const double v = j_.get<double>();
+    if (!std::isfinite(v)) fail("expected a finite number");
+    return v;
+  }
+  double positive() const {
+    const double v = number();
+    if (!(v > 0)) fail("must be > 0 (got " + num(v) + ")");
+    return v;
+  }
+  double non_negative() const {
+    const double v = number();
+    if (!(v >= 0)) fail("must be >= 0 (got " + num(v) + ")");
+    return v;
+  }
+  double degrees() const { return number() * std::numbers::pi / 180.0; }
+  long long whole() const {
+    if (j_.is_number_unsigned() && j_.get<std::uint64_t>() > LLONG_MAX) fail("number too large");
+    if (j_.is_number_integer()) return j_.get<long long>();
+    const double d = j_.is_number_float() ? j_.get<double>() : 0.5;
+    if (!(std::isfinite(d) && d == std::floor(d) && std::abs(d) < 9e15))
+      fail("expected a whole number");
+    return static_cast<long long>(d);
+  }
+  int whole_in(int lo, int hi) const {
+    const long long v = whole();
+    if (v < lo || v > hi)
+      fail((hi == INT_MAX ? "must be >= " + std::to_string(lo)
+                          : "must be in " + std::to_string(lo) + ".." + std::to_string(hi)) +
+           " (got " + std::to_string(v) + ")");
+    return static_cast<int>(v);
+  }
+  std::string string() const {
+    if (!j_.is_string()) fail("expected a string");
+    return j_.get<std::string>();
+  }
+  bool boolean() const {
+    if (!j_.is_boolean()) fail("expected true or false");
+    return j_.get<bool>();
+  }
+  // An array of exactly n numbers, shaped like `shape` ("[x, y]") in messages.
+  std::vector<double> numbers(std::size_t n, const char* shape) const {
+    if (!j_.is_array() || j_.size() != n) fail(std::string("expected ") + shape);
+    std::vector<double> v;
+    for (const auto& e : j_) {
+      if (!e.is_number() || !std::isfinite(e.get<double>())) fail(std::string("expected ") + shape);
+      v.push_back(e.get<double>());
+    }
+    return v;
+  }
+  control::Pose2 pose() const {
+    const auto v = numbers(3, "[x, y, heading_deg]");
+    return {v[0], v[1], v[2] * std::numbers::pi / 180.0};
+  }
+
+ private:
+  std::string join(const std::string& seg) const { return path_.empty() ? seg : path_ + "." + seg; }
+
+  const json& j_;
+  std::string path_;
+  const std::string& source_;
+};
+
+void parse_timing(const Reader& r, Scenario& s) {
+  s.name = r.at("name").string();
+  const Reader dur = r.at("duration");
+  s.duration = dur.positive();
+  if (s.duration > kMaxDuration)
+    dur.fail("must be <= " + num(kMaxDuration) + " s (got " + num(s.duration) + ")");
+  if (auto v = r.get("control_rate")) s.control_rate = v->whole_in(1, kMaxControlRate);
+  if (auto v = r.get("substeps")) s.substeps = v->whole_in(1, kMaxSubsteps);
+  s.log_rate = 0;
+  if (auto v = r.get("log_rate")) {
+    s.log_rate = v->whole_in(0, kMaxControlRate);
+    if (s.log_rate > 0 && s.control_rate % s.log_rate != 0)
+      v->fail("must divide control_rate " + std::to_string(s.control_rate) + " (got " +
+              std::to_string(s.log_rate) + ")");
+  }
+  if (s.log_rate == 0) s.log_rate = s.control_rate;
+  for (auto [rate, what] : {std::pair{s.control_rate, "control"}, std::pair{s.log_rate, "log"}}) {
+    const double n = s.duration * rate;
+    if (std::abs(n - std::round(n)) > 1e-9 * std::max(1.0, n))
+      dur.fail(num(s.duration) + " s is not a whole number of " + what + " periods at " +
+               std::to_string(rate) + " Hz");
+  }
+  if (auto v = r.get("stream_rate")) s.stream_rate = v->whole_in(1, kMaxStreamRate);
+}
+
+void parse_live(const Reader& r, Scenario& s) {
+  if (auto v = r.get("hold_timeout")) s.hold_timeout = v->positive();
+  if (auto v = r.get("stop_timeout")) s.stop_timeout = v->positive();
+  if (s.hold_timeout > s.stop_timeout) {  // one of them is in the file: the defaults agree
+    if (auto v = r.get("hold_timeout"))
+      v->fail("must be <= stop_timeout " + num(s.stop_timeout) + " s (got " + num(s.hold_timeout) +
+              ")");
+    r.at("stop_timeout")
+        .fail("must be >= hold_timeout " + num(s.hold_timeout) + " s (got " + num(s.stop_timeout) +
+              ")");
+  }
+  if (auto v = r.get("leader_loss")) {
+    const std::string p = v->string();
+    if (p != "stop" && p != "reference")
+      v->fail("expected 'stop' or 'reference' (got " + in_quotes(p) + ")");
+    s.leader_loss = p == "stop" ? LeaderLossPolicy::kStop : LeaderLossPolicy::kReference;
+  }
+}
+
+// `base` with the keys present in r overridden, validated.
+control::Gains parse_gains(const Reader& r, control::Gains g) {
+  r.expect_object({"Ke", "Kz", "L"});
+  if (auto v = r.get("Ke")) g.Ke = v->number();
+  if (auto v = r.get("Kz")) g.Kz = v->number();
+  if (auto v = r.get("L")) g.L = v->number();
+  r.validated([&] { g.validate(); });
+  return g;
+}
+
+control::RobotParams parse_robot(const Reader& r) {
+  r.expect_object({"m", "J", "eta", "gamma", "l", "r", "max_torque"});
+  control::RobotParams p;
+  p.m = r.at("m").number();
+  p.J = r.at("J").number();
+  p.eta = r.at("eta").number();
+  p.gamma = r.at("gamma").number();
+  p.l = r.at("l").number();
+  p.r = r.at("r").number();
+  if (auto v = r.get("max_torque")) p.max_torque = v->number();
+  r.validated([&] { p.validate(); });
+  return p;
+}
+
+void parse_robots(const Reader& r, Scenario& s) {
+  r.expect_object();
+  for (const auto& [name, v] : r.value().items()) {
+    const Reader robot = r.child(name);
+    if (!valid_name(name)) robot.fail("robot names are 1 to 32 characters from A-Z a-z 0-9 _ -");
+    if (control::builtin_robot(name))
+      robot.fail(in_quotes(name) + " is a built-in robot; choose another name");
+    s.robots[name] = parse_robot(robot);
+  }
+}
+
+void parse_circle_or_line(const Reader& r, ReferenceSpec& ref) {
+  if (ref.type == ReferenceType::kCircle) {
+    r.expect_object({"type", "speed", "turn_rate", "start"});
+    ref.turn_rate = r.at("turn_rate").number();
+  } else {
+    r.expect_object({"type", "speed", "start"});
+  }
+  ref.speed = r.at("speed").non_negative();
+  if (auto v = r.get("start")) ref.start = v->pose();
+}
+
+void parse_lemniscate(const Reader& r, ReferenceSpec& ref) {
+  r.expect_object({"type", "a", "c"});
+  ref.a = r.at("a").positive();
+  ref.c = r.at("c").positive();
+}
+
+void parse_corner(const Reader& r, ReferenceSpec& ref) {
+  r.expect_object({"type", "corner", "in_heading", "out_heading", "t_corner", "k"});
+  if (auto v = r.get("corner")) {
+    const auto c = v->numbers(2, "[x, y]");
+    ref.corner = {c[0], c[1]};
+  }
+  ref.in_heading = r.at("in_heading").degrees();
+  ref.out_heading = r.at("out_heading").degrees();
+  ref.t_corner = r.at("t_corner").non_negative();
+  ref.k = 0.015625;
+  if (auto v = r.get("k")) ref.k = v->positive();
+}
+
+void parse_waypoints(const Reader& r, double duration, ReferenceSpec& ref) {
+  r.expect_object({"type", "points"});
+  const Reader pts = r.at("points");
+  if (!pts.value().is_array()) pts.fail("expected [[t, x, y], ...]");
+  for (std::size_t i = 0; i < pts.value().size(); ++i) {
+    const auto p = pts[i].numbers(3, "[t, x, y]");
+    ref.points.push_back({p[0], p[1], p[2]});
+  }
+  r.validated([&] { control::validate_waypoints(ref.points); });
+  if (ref.points.front().t != 0)
+    pts[0].fail("first waypoint time must be 0 (got " + num(ref.points.front().t) + ")");
+  if (ref.points.back().t < duration)
+    pts[ref.points.size() - 1].fail("last waypoint time must be >= duration " + num(duration) +
+                                    " s (got " + num(ref.points.back().t) + ")");
+}
+
+ReferenceSpec parse_reference(const Reader& r, double duration) {
+  r.expect_object();
+  ReferenceSpec ref;
+  const Reader type = r.at("type");
+  const std::string t = type.string();
+  if (t == "circle" || t == "line") {
+    ref.type = t == "circle" ? ReferenceType::kCircle : ReferenceType::kLine;
+    parse_circle_or_line(r, ref);
+  } else if (t == "lemniscate") {
+    ref.type = ReferenceType::kLemniscate;
+    parse_lemniscate(r, ref);
+  } else if (t == "corner") {
+    ref.type = ReferenceType::kCorner;
+    parse_corner(r, ref);
+  } else if (t == "waypoints") {
+    ref.type = ReferenceType::kWaypoints;
+    parse_waypoints(r, duration, ref);
+  } else {
+    type.fail("expected circle, line, lemniscate, corner or waypoints (got " + in_quotes(t) + ")");
+  }
+  return ref;
+}
+
+control::RobotParams resolve_robot(const Reader& r, const Scenario& s) {
+  const std::string name = r.string();
+  if (auto it = s.robots.find(name); it != s.robots.end()) return it->second;
+  if (auto p = control::builtin_robot(name)) return *p;
+  r.fail("unknown robot " + in_quotes(name) + " (not agent1, agent2 or in robots)");
+}
+
+control::FollowerConfig parse_follower(const Reader& r, const control::Gains& gains) {
+  control::FollowerConfig f;
+  if (auto v = r.get("offset")) {
+    const auto o = v->numbers(2, "[Lxoff, Lyoff]");
+    f.lx_off = o[0];
+    f.ly_off = o[1];
+  }
+  if (auto v = r.get("ly_comp")) {
+    const std::string m = v->string();
+    if (!control::parse_ly_comp_mode(m, f.ly_comp))
+      v->fail("expected 'none', 'exact' or 'smooth' (got " + in_quotes(m) + ")");
+  }
+  if (auto v = r.get("ly_derivatives")) f.ly_derivatives = v->boolean();
+  f.gains = gains;
+  if (auto v = r.get("gains")) f.gains = parse_gains(*v, gains);
+  r.validated([&] { f.validate(); });
+  return f;
+}
+
+OdometrySpec parse_odometry(const Reader& r) {
+  r.expect_object({"ticks_per_rev", "zeta", "noise", "fix_every", "seed"});
+  OdometrySpec o;
+  if (auto v = r.get("ticks_per_rev")) o.encoder.ticks_per_rev = v->whole_in(0, INT_MAX);
+  if (auto v = r.get("zeta")) o.encoder.zeta = v->number();
+  if (auto v = r.get("noise")) o.encoder.noise = v->number();
+  if (auto v = r.get("fix_every")) o.fix_every = v->whole_in(0, INT_MAX);
+  if (auto v = r.get("seed")) {
+    if (v->value().is_number_unsigned())
+      o.encoder.seed = v->value().get<std::uint64_t>();
+    else if (const long long s = v->whole(); s < 0)
+      v->fail("must be >= 0 (got " + std::to_string(s) + ")");
+    else
+      o.encoder.seed = static_cast<std::uint64_t>(s);
+  }
+  r.validated([&] { o.encoder.validate(); });
+  return o;
+}
+
+std::string parse_id(const Reader& r) {
+  const std::string id = r.string();
+  if (!valid_name(id))
+    r.fail("must be 1 to 32 characters from A-Z a-z 0-9 _ - (got " + in_quotes(id) + ")");
+  if (id == "reference") r.fail("'reference' is reserved for the virtual leader");
+  return id;
+}
+
+AgentSpec parse_agent(const Reader& r, const Scenario& s) {
+  r.expect_object({"id", "robot", "leader", "start", "offset", "ly_comp", "ly_derivatives", "gains",
+                   "odometry"});
+  AgentSpec a;
+  a.id = parse_id(r.at("id"));
+  const Reader robot = r.at("robot");
+  a.params = resolve_robot(robot, s);
+  a.robot = robot.string();
+  a.leader = r.at("leader").string();
+  a.start = r.at("start").pose();
+  a.follower = parse_follower(r, s.gains);
+  if (auto v = r.get("odometry")) a.odometry = parse_odometry(*v);
+  return a;
+}
+
+void parse_agents(const Reader& r, Scenario& s) {
+  if (!r.value().is_array()) r.fail("expected an array of agents");
+  if (r.value().empty()) r.fail("expected at least one agent");
+  for (std::size_t i = 0; i < r.value().size(); ++i) {
+    const Reader agent = r[i];
+    AgentSpec a = parse_agent(agent, s);
+    if (const int first = s.agent_index(a.id); first >= 0)
+      agent.child("id").fail("duplicate id " + in_quotes(a.id) + " (first at agents[" +
+                             std::to_string(first) + "])");
+    s.agents.push_back(std::move(a));
+  }
+}
+
+[[noreturn]] void throw_cycle(const std::vector<AgentSpec>& agents,
+                              const std::vector<int>& leader_of, std::size_t start,
+                              const std::string& source) {
+  std::vector<std::size_t> walk{start};  // every agent on it has an unplaced robot leader
+  while (std::find(walk.begin(), walk.end(), leader_of[walk.back()]) == walk.end())
+    walk.push_back(static_cast<std::size_t>(leader_of[walk.back()]));
+  std::vector<std::size_t> cycle(std::find(walk.begin(), walk.end(), leader_of[walk.back()]),
+                                 walk.end());
+  std::rotate(cycle.begin(), std::min_element(cycle.begin(), cycle.end()), cycle.end());
+  std::string text = "leader cycle ";
+  for (std::size_t i : cycle) text += agents[i].id + " -> ";
+  throw ScenarioError(source, agent_path(cycle.front(), "leader"), text + agents[cycle.front()].id);
+}
+
+[[noreturn]] void cannot_read(const std::string& path) {
+  throw ScenarioError(path, "", std::string("cannot read file: ") + std::strerror(errno));
+}
+
+}  // namespace
+
+ScenarioError::ScenarioError(const std::string& source, const std::string& path,
+                             const std::string& message)
+    : std::runtime_error(source + ": " + (path.empty() ? "" : path + ": ") + message),
+      path_(path),
+      detail_(message) {}
+
+std::unique_ptr<control::Trajectory> make_trajectory(const ReferenceSpec& s) {
+  switch (s.type) {
+    case ReferenceType::kCircle:
+      return std::make_unique<control::CircleTrajectory>(s.speed, s.turn_rate, s.start.x, s.start.y,
+                                                         s.start.theta);
+    case ReferenceType::kLine:
+      return std::make_unique<control::LineTrajectory>(s.speed, s.start.x, s.start.y,
+                                                       s.start.theta);
+    case ReferenceType::kLemniscate:
+      return std::make_unique<control::LemniscateTrajectory>(s.a, s.c);
+    case ReferenceType::kCorner:
+      return std::make_unique<control::CornerTrajectory>(s.corner, s.in_heading, s.out_heading,
+                                                         s.t_corner, s.k);
+    case ReferenceType::kWaypoints:
+      return std::make_unique<control::WaypointTrajectory>(s.points);
+  }
+  check_failed("s.type", __FILE__, __LINE__, "unknown reference type");
+}
+
+std::vector<std::size_t> topological_order(const std::vector<AgentSpec>& agents,
+                                           const std::string& source) {
+  const std::size_t n = agents.size();
+  std::vector<int> leader_of(n, -1);  // -1: the reference
+  for (std::size_t i = 0; i < n; ++i) {
+    if (agents[i].follows_reference()) continue;
+    auto it = std::find_if(agents.begin(), agents.end(),
+                           [&](const AgentSpec& a) { return a.id == agents[i].leader; });
+    if (it == agents.end())
+      throw ScenarioError(source, agent_path(i, "leader"),
+                          "unknown leader " + in_quotes(agents[i].leader));
+    leader_of[i] = static_cast<int>(it - agents.begin());
+  }
+  std::vector<bool> placed(n, false);
+  std::vector<std::size_t> order;
+  while (order.size() < n) {
+    std::size_t i = 0;  // the first agent in file order whose leader is placed
+    while (i < n && (placed[i] || (leader_of[i] >= 0 && !placed[leader_of[i]]))) ++i;
+    if (i == n) {
+      const auto first = std::find(placed.begin(), placed.end(), false) - placed.begin();
+      throw_cycle(agents, leader_of, static_cast<std::size_t>(first), source);
+    }
+    placed[i] = true;
+    order.push_back(i);
+  }
+  return order;
+}
+
+std::vector<std::size_t> Scenario::evaluation_order() const {
+  return topological_order(agents, name);
+}
+
+int Scenario::agent_index(const std::string& id) const {
+  for (std::size_t i = 0; i < agents.size(); ++i)
+    if (agents[i].id == id) return static_cast<int>(i);
+  return -1;
+}
+
+Scenario parse_scenario(const json& j, const std::string& source) {
+  const Reader r(j, "", source);
+  if (!j.is_object()) r.fail("expected a JSON object");
+  r.expect_object({"name", "duration", "control_rate", "substeps", "log_rate", "stream_rate",
+                   "hold_timeout", "stop_timeout", "leader_loss", "gains", "robots", "reference",
+                   "agents"});
+  Scenario s;
+  parse_timing(r, s);
+  parse_live(r, s);
+  if (auto v = r.get("gains")) s.gains = parse_gains(*v, s.gains);
+  if (auto v = r.get("robots")) parse_robots(*v, s);
+  s.reference = parse_reference(r.at("reference"), s.duration);
+  parse_agents(r.at("agents"), s);
+  topological_order(s.agents, source);
+  s.source_json = j;
+  return s;
+}
+
+Scenario parse_scenario_text(const std::string& text, const std::string& source) {
+  std::vector<std::set<std::string>> keys;  // of each open object, to reject duplicate keys
+  auto on_event = [&](int, json::parse_event_t event, json& parsed) {
+    if (event == json::parse_event_t::object_start) keys.emplace_back();
+    if (event == json::parse_event_t::object_end) keys.pop_back();
+    if (event == json::parse_event_t::key && !keys.back().insert(parsed.get<std::string>()).second)
+      throw ScenarioError(source, "", "duplicate key " + in_quotes(parsed.get<std::string>()));
+    return true;
+  };
+  json j;
+  try {
+    j = json::parse(text, on_event);
+  } catch (const json::exception& e) {
+    throw ScenarioError(source, "", std::string("invalid JSON: ") + e.what());
+  }
+  return parse_scenario(j, source);
+}
+
+Scenario load_scenario_file(const std::string& path) {
+  struct Closer {
+    void operator()(std::FILE* f) const { std::fclose(f); }
+  };
+  errno = 0;
+  std::unique_ptr<std::FILE, Closer> f(std::fopen(path.c_str(), "rb"));
+  if (!f) cannot_read(path);
+  std::string text;
+  char buf[1 << 16];
+  for (std::size_t n; (n = std::fread(buf, 1, sizeof buf, f.get())) > 0;) text.append(buf, n);
+  if (std::ferror(f.get())) cannot_read(path);
+  return parse_scenario_text(text, path);
+}
+
+}  // namespace testbed::sim

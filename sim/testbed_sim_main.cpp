@@ -1,0 +1,131 @@
+// testbed-sim: runs a scenario offline and writes samples.csv, summary.json, plot.svg.
+#include <unistd.h>
+
+#include <cstdio>
+#include <cstring>
+#include <exception>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <optional>
+#include <string>
+
+#include "sim/outputs.h"
+#include "sim/scenario.h"
+#include "sim/simulator.h"
+#include "sim/svg_plot.h"
+
+namespace {
+
+constexpr const char* kUsage =
+    "usage: testbed-sim SCENARIO.json --out DIR [--plot] [--quiet]\n"
+    "  Runs SCENARIO offline and writes DIR/samples.csv and DIR/summary.json;\n"
+    "  --plot also writes DIR/plot.svg. Exit codes: 0 ok, 1 run failed, 2 bad input.\n";
+
+struct Options {
+  std::string scenario;
+  std::string out;
+  bool plot = false;
+  bool quiet = false;
+};
+
+int usage_error(const std::string& msg) {
+  std::fprintf(stderr, "testbed-sim: %s\n%s", msg.c_str(), kUsage);
+  return 2;
+}
+
+std::optional<Options> parse_args(int argc, char** argv, int& exit_code) {
+  Options o;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a == "-h" || a == "--help") {
+      std::fputs(kUsage, stdout);
+      exit_code = 0;
+      return std::nullopt;
+    } else if (a == "--out") {
+      if (++i >= argc) return exit_code = usage_error("--out needs a directory"), std::nullopt;
+      o.out = argv[i];
+    } else if (a == "--plot") {
+      o.plot = true;
+    } else if (a == "--quiet") {
+      o.quiet = true;
+    } else if (a.starts_with("-")) {
+      return exit_code = usage_error("unknown option '" + a + "'"), std::nullopt;
+    } else if (o.scenario.empty()) {
+      o.scenario = a;
+    } else {
+      return exit_code = usage_error("more than one scenario given ('" + a + "')"), std::nullopt;
+    }
+  }
+  if (o.scenario.empty()) return exit_code = usage_error("no scenario given"), std::nullopt;
+  if (o.out.empty()) return exit_code = usage_error("--out DIR is required"), std::nullopt;
+  return o;
+}
+
+class ProgressBar {
+ public:
+  explicit ProgressBar(bool enabled) : on_(enabled) {}
+  void update(long done, long total, double t, double duration) {
+    if (!on_) return;
+    const int width = 30;
+    const int filled = static_cast<int>(width * done / total);
+    std::fprintf(stderr, "\r[%.*s%*s] %3ld%%  t = %.1f / %.1f s", filled,
+                 "##############################", width - filled, "", 100 * done / total, t,
+                 duration);
+    if (done == total) std::fputc('\n', stderr);
+  }
+
+ private:
+  bool on_;
+};
+
+int run(const Options& o) {
+  using namespace testbed::sim;
+  const Scenario sc = load_scenario_file(o.scenario);  // throws ScenarioError
+  std::filesystem::create_directories(o.out);
+  const std::filesystem::path dir(o.out);
+
+  Simulator sim(sc);
+  CsvSampleWriter csv((dir / "samples.csv").string(), sc);
+  std::unique_ptr<testbed::control::Trajectory> ref = make_trajectory(sc.reference);
+  PlotCollector plot(sc, *ref);
+  ProgressBar bar(!o.quiet && isatty(STDERR_FILENO));
+  sim.run(
+      [&](const AgentTick& k) {
+        csv.write(k);
+        if (o.plot) plot.add(k);
+      },
+      [&](long done, long total) { bar.update(done, total, sim.time() - 1.0 / sc.control_rate, sc.duration); });
+  csv.close();
+
+  const nlohmann::json summary = make_summary(sc, sim.stats());
+  std::ofstream((dir / "summary.json").string()) << summary.dump(2) << "\n";
+  if (o.plot) {
+    std::ofstream svg((dir / "plot.svg").string());
+    write_svg_plot(svg, plot.data());
+  }
+  if (!o.quiet) {
+    for (const auto& a : summary["agents"])
+      std::fprintf(stderr, "  %-12s final |e| = %.3g m   RMS |e| (2nd half) = %.3g m\n",
+                   a["id"].get<std::string>().c_str(), a["final_error"].get<double>(),
+                   a["rms_error_second_half"].get<double>());
+  }
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  int code = 0;
+  const auto opts = parse_args(argc, argv, code);
+  if (!opts) return code;
+  try {
+    return run(*opts);
+  } catch (const testbed::sim::ScenarioError& e) {
+    std::fprintf(stderr, "%s\n", e.what());
+    return 2;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "testbed-sim: %s\n", e.what());
+    return 1;
+  }
+}

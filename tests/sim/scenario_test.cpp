@@ -1,0 +1,600 @@
+#include "sim/scenario.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <numbers>
+#include <string>
+#include <vector>
+
+namespace testbed::sim {
+namespace {
+
+using nlohmann::json;
+constexpr double kPi = std::numbers::pi;
+
+// A valid scenario touching every section; the error cases mutate it.
+const char* const kBase = R"({
+  "name": "base",
+  "duration": 10,
+  "control_rate": 100,
+  "log_rate": 50,
+  "gains": {"Ke": 2},
+  "robots": {"small": {"m": 4.2, "J": 0.06, "eta": 2.5, "gamma": 0.4, "l": 0.08, "r": 0.035,
+                       "max_torque": 1.2}},
+  "reference": {"type": "circle", "speed": 0.5, "turn_rate": 0.1},
+  "agents": [
+    {"id": "a1", "robot": "agent1", "leader": "reference", "start": [0, 0, 90],
+     "offset": [0.5, 0.8], "ly_comp": "smooth"},
+    {"id": "a2", "robot": "small", "leader": "a1", "start": [1, 2, -45], "gains": {"Kz": 12},
+     "odometry": {"ticks_per_rev": 2048, "zeta": 1e-4, "fix_every": 100, "seed": 7}}
+  ]
+})";
+
+json base() { return json::parse(kBase); }
+
+// One change to the base document: set the value at a JSON pointer, or remove it.
+struct Edit {
+  std::string pointer;
+  std::string value;  // JSON text; "DELETE" removes the member
+};
+
+json edited(const std::vector<Edit>& edits) {
+  json j = base();
+  for (const Edit& e : edits) {
+    const json::json_pointer p(e.pointer);
+    if (e.value != "DELETE") {
+      j[p] = json::parse(e.value);
+    } else {
+      j[p.parent_pointer()].erase(p.back());
+    }
+  }
+  return j;
+}
+
+std::string error_of(const json& j) {
+  try {
+    parse_scenario(j, "s.json");
+  } catch (const ScenarioError& e) {
+    return e.what();
+  }
+  return "(no error)";
+}
+
+std::string text_error_of(const std::string& text) {
+  try {
+    parse_scenario_text(text, "s.json");
+  } catch (const ScenarioError& e) {
+    return e.what();
+  }
+  return "(no error)";
+}
+
+const char* const kLemniscate = R"({"type": "lemniscate", "a": 10, "c": 0.1})";
+const char* const kCorner = R"({"type": "corner", "in_heading": 0, "out_heading": 90,
+                                 "t_corner": 4})";
+
+struct ErrorCase {
+  std::vector<Edit> edits;
+  std::string message;
+};
+
+const std::vector<ErrorCase> kErrorCases = {
+    // top level
+    {{{"", "[]"}}, "s.json: expected a JSON object"},
+    {{{"/foo", "1"}}, "s.json: foo: unknown key"},
+    {{{"/bad key", "1"}}, "s.json: 'bad key': unknown key"},
+    {{{"/name", "DELETE"}}, "s.json: name: required"},
+    {{{"/name", "3"}}, "s.json: name: expected a string"},
+    {{{"/duration", "DELETE"}}, "s.json: duration: required"},
+    {{{"/duration", R"("10")"}}, "s.json: duration: expected a number"},
+    {{{"/duration", "0"}}, "s.json: duration: must be > 0 (got 0)"},
+    {{{"/duration", "1e8"}}, "s.json: duration: must be <= 1e+07 s (got 1e+08)"},
+    {{{"/duration", "10.005"}},
+     "s.json: duration: 10.005 s is not a whole number of control periods at 100 Hz"},
+    {{{"/duration", "10.01"}},
+     "s.json: duration: 10.01 s is not a whole number of log periods at 50 Hz"},
+    {{{"/control_rate", "100.5"}}, "s.json: control_rate: expected a whole number"},
+    {{{"/control_rate", R"("100")"}}, "s.json: control_rate: expected a whole number"},
+    {{{"/control_rate", "0"}}, "s.json: control_rate: must be in 1..100000 (got 0)"},
+    {{{"/control_rate", "100001"}}, "s.json: control_rate: must be in 1..100000 (got 100001)"},
+    {{{"/substeps", "1001"}}, "s.json: substeps: must be in 1..1000 (got 1001)"},
+    {{{"/substeps", "0"}}, "s.json: substeps: must be in 1..1000 (got 0)"},
+    {{{"/log_rate", "30"}}, "s.json: log_rate: must divide control_rate 100 (got 30)"},
+    {{{"/log_rate", "200"}}, "s.json: log_rate: must divide control_rate 100 (got 200)"},
+    {{{"/log_rate", "-1"}}, "s.json: log_rate: must be in 0..100000 (got -1)"},
+    {{{"/stream_rate", "0"}}, "s.json: stream_rate: must be in 1..1000 (got 0)"},
+    {{{"/hold_timeout", "-1"}}, "s.json: hold_timeout: must be > 0 (got -1)"},
+    {{{"/stop_timeout", "0"}}, "s.json: stop_timeout: must be > 0 (got 0)"},
+    {{{"/hold_timeout", "2"}}, "s.json: hold_timeout: must be <= stop_timeout 1 s (got 2)"},
+    {{{"/stop_timeout", "0.1"}}, "s.json: stop_timeout: must be >= hold_timeout 0.25 s (got 0.1)"},
+    {{{"/leader_loss", R"("wait")"}},
+     "s.json: leader_loss: expected 'stop' or 'reference' (got 'wait')"},
+    {{{"/leader_loss", "1"}}, "s.json: leader_loss: expected a string"},
+    // gains
+    {{{"/gains", "[]"}}, "s.json: gains: expected an object"},
+    {{{"/gains/K", "1"}}, "s.json: gains.K: unknown key"},
+    {{{"/gains/Ke", "-1"}}, "s.json: gains.Ke: must be > 0 (got -1)"},
+    {{{"/gains/Kz", "0"}}, "s.json: gains.Kz: must be > 0 (got 0)"},
+    {{{"/gains/L", "true"}}, "s.json: gains.L: expected a number"},
+    // robots
+    {{{"/robots", "[]"}}, "s.json: robots: expected an object"},
+    {{{"/robots/small", "1"}}, "s.json: robots.small: expected an object"},
+    {{{"/robots/small/m", "DELETE"}}, "s.json: robots.small.m: required"},
+    {{{"/robots/small/m", "-1"}}, "s.json: robots.small.m: must be > 0 (got -1)"},
+    {{{"/robots/small/eta", "-1"}}, "s.json: robots.small.eta: must be >= 0 (got -1)"},
+    {{{"/robots/small/max_torque", "0"}}, "s.json: robots.small.max_torque: must be > 0 (got 0)"},
+    {{{"/robots/small/mass", "1"}}, "s.json: robots.small.mass: unknown key"},
+    {{{"/robots/agent1", R"({"m": 1, "J": 1, "eta": 0, "gamma": 0, "l": 0.2, "r": 0.1})"}},
+     "s.json: robots.agent1: 'agent1' is a built-in robot; choose another name"},
+    {{{"/robots/my robot", R"({"m": 1, "J": 1, "eta": 0, "gamma": 0, "l": 0.2, "r": 0.1})"}},
+     "s.json: robots.'my robot': robot names are 1 to 32 characters from A-Z a-z 0-9 _ -"},
+    // reference
+    {{{"/reference", "DELETE"}}, "s.json: reference: required"},
+    {{{"/reference", "[]"}}, "s.json: reference: expected an object"},
+    {{{"/reference/type", "DELETE"}}, "s.json: reference.type: required"},
+    {{{"/reference/type", R"("spiral")"}},
+     "s.json: reference.type: expected circle, line, lemniscate, corner or waypoints (got "
+     "'spiral')"},
+    {{{"/reference/turn_rate", "DELETE"}}, "s.json: reference.turn_rate: required"},
+    {{{"/reference/speed", "-1"}}, "s.json: reference.speed: must be >= 0 (got -1)"},
+    {{{"/reference/a", "1"}}, "s.json: reference.a: unknown key"},
+    {{{"/reference/start", "[0, 0]"}}, "s.json: reference.start: expected [x, y, heading_deg]"},
+    {{{"/reference/start", R"([0, 0, "90"])"}},
+     "s.json: reference.start: expected [x, y, heading_deg]"},
+    {{{"/reference/type", R"("line")"}}, "s.json: reference.turn_rate: unknown key"},
+    {{{"/reference", kLemniscate}, {"/reference/a", "0"}},
+     "s.json: reference.a: must be > 0 (got 0)"},
+    {{{"/reference", kLemniscate}, {"/reference/c", "DELETE"}}, "s.json: reference.c: required"},
+    {{{"/reference", kLemniscate}, {"/reference/speed", "1"}},
+     "s.json: reference.speed: unknown key"},
+    {{{"/reference", kCorner}, {"/reference/in_heading", "DELETE"}},
+     "s.json: reference.in_heading: required"},
+    {{{"/reference", kCorner}, {"/reference/corner", "[1]"}},
+     "s.json: reference.corner: expected [x, y]"},
+    {{{"/reference", kCorner}, {"/reference/k", "0"}}, "s.json: reference.k: must be > 0 (got 0)"},
+    {{{"/reference", kCorner}, {"/reference/t_corner", "-1"}},
+     "s.json: reference.t_corner: must be >= 0 (got -1)"},
+    {{{"/reference", R"({"type": "waypoints"})"}}, "s.json: reference.points: required"},
+    {{{"/reference", R"({"type": "waypoints", "points": {}})"}},
+     "s.json: reference.points: expected [[t, x, y], ...]"},
+    {{{"/reference", R"({"type": "waypoints", "points": [[0, 0, 0], [5, 1]]})"}},
+     "s.json: reference.points[1]: expected [t, x, y]"},
+    {{{"/reference", R"({"type": "waypoints", "points": [[1, 0, 0], [20, 1, 1]]})"}},
+     "s.json: reference.points[0]: first waypoint time must be 0 (got 1)"},
+    {{{"/reference", R"({"type": "waypoints", "points": [[0, 0, 0], [5, 1, 1]]})"}},
+     "s.json: reference.points[1]: last waypoint time must be >= duration 10 s (got 5)"},
+    // agents
+    {{{"/agents", "DELETE"}}, "s.json: agents: required"},
+    {{{"/agents", "{}"}}, "s.json: agents: expected an array of agents"},
+    {{{"/agents", "[]"}}, "s.json: agents: expected at least one agent"},
+    {{{"/agents/0", "5"}}, "s.json: agents[0]: expected an object"},
+    {{{"/agents/0/foo", "1"}}, "s.json: agents[0].foo: unknown key"},
+    {{{"/agents/0/id", "DELETE"}}, "s.json: agents[0].id: required"},
+    {{{"/agents/0/id", "1"}}, "s.json: agents[0].id: expected a string"},
+    {{{"/agents/0/id", R"("a b")"}},
+     "s.json: agents[0].id: must be 1 to 32 characters from A-Z a-z 0-9 _ - (got 'a b')"},
+    {{{"/agents/0/id", R"("")"}},
+     "s.json: agents[0].id: must be 1 to 32 characters from A-Z a-z 0-9 _ - (got '')"},
+    {{{"/agents/0/id", R"("a\nb")"}},
+     "s.json: agents[0].id: must be 1 to 32 characters from A-Z a-z 0-9 _ - (got 'a\\nb')"},
+    {{{"/agents/0/id", R"("abcdefghijklmnopqrstuvwxyz0123456")"}},
+     "s.json: agents[0].id: must be 1 to 32 characters from A-Z a-z 0-9 _ - (got "
+     "'abcdefghijklmnopqrstuvwxyz0123456')"},
+    {{{"/agents/0/id", R"("reference")"}},
+     "s.json: agents[0].id: 'reference' is reserved for the virtual leader"},
+    {{{"/agents/1/id", R"("a1")"}, {"/agents/1/leader", R"("reference")"}},
+     "s.json: agents[1].id: duplicate id 'a1' (first at agents[0])"},
+    {{{"/agents/0/robot", "DELETE"}}, "s.json: agents[0].robot: required"},
+    {{{"/agents/0/robot", R"("big")"}},
+     "s.json: agents[0].robot: unknown robot 'big' (not agent1, agent2 or in robots)"},
+    {{{"/agents/0/leader", "DELETE"}}, "s.json: agents[0].leader: required"},
+    {{{"/agents/0/leader", "false"}}, "s.json: agents[0].leader: expected a string"},
+    {{{"/agents/1/leader", R"("zz")"}}, "s.json: agents[1].leader: unknown leader 'zz'"},
+    {{{"/agents/0/leader", R"("a1")"}}, "s.json: agents[0].leader: leader cycle a1 -> a1"},
+    {{{"/agents/0/leader", R"("a2")"}}, "s.json: agents[0].leader: leader cycle a1 -> a2 -> a1"},
+    {{{"/agents/0/start", "DELETE"}}, "s.json: agents[0].start: required"},
+    {{{"/agents/0/start", "[0, 0, 0, 0]"}},
+     "s.json: agents[0].start: expected [x, y, heading_deg]"},
+    {{{"/agents/1/offset", "[0.5]"}}, "s.json: agents[1].offset: expected [Lxoff, Lyoff]"},
+    {{{"/agents/1/offset", R"({"x": 1})"}}, "s.json: agents[1].offset: expected [Lxoff, Lyoff]"},
+    {{{"/agents/1/offset", "[-1, 0]"}}, "s.json: agents[1].offset: Lxoff must be >= 0 (got -1)"},
+    {{{"/agents/0/offset", "[1.5, 0]"}},
+     "s.json: agents[0].ly_comp: smooth needs 0 < Lxoff < 0.9 m, the range its fit is valid for; "
+     "use exact (got 1.5)"},
+    {{{"/agents/0/ly_comp", R"("fancy")"}},
+     "s.json: agents[0].ly_comp: expected 'none', 'exact' or 'smooth' (got 'fancy')"},
+    {{{"/agents/0/ly_derivatives", "1"}},
+     "s.json: agents[0].ly_derivatives: expected true or false"},
+    {{{"/agents/0/ly_comp", R"("exact")"}, {"/agents/0/ly_derivatives", "true"}},
+     "s.json: agents[0].ly_derivatives: needs ly_comp smooth or none (exact is not "
+     "differentiable at |Rc| = Lxoff)"},
+    {{{"/agents/1/gains", "1"}}, "s.json: agents[1].gains: expected an object"},
+    {{{"/agents/1/gains/Kz", "0"}}, "s.json: agents[1].gains.Kz: must be > 0 (got 0)"},
+    {{{"/agents/1/gains/Kp", "1"}}, "s.json: agents[1].gains.Kp: unknown key"},
+    {{{"/agents/1/odometry", "[]"}}, "s.json: agents[1].odometry: expected an object"},
+    {{{"/agents/1/odometry/bias", "1"}}, "s.json: agents[1].odometry.bias: unknown key"},
+    {{{"/agents/1/odometry/zeta", R"("x")"}}, "s.json: agents[1].odometry.zeta: expected a number"},
+    {{{"/agents/1/odometry/noise", "-1"}}, "s.json: agents[1].odometry.noise: must be >= 0"},
+    {{{"/agents/1/odometry/ticks_per_rev", "-5"}},
+     "s.json: agents[1].odometry.ticks_per_rev: must be >= 0 (got -5)"},
+    {{{"/agents/1/odometry/ticks_per_rev", "2048.5"}},
+     "s.json: agents[1].odometry.ticks_per_rev: expected a whole number"},
+    {{{"/agents/1/odometry/fix_every", "-1"}},
+     "s.json: agents[1].odometry.fix_every: must be >= 0 (got -1)"},
+    {{{"/agents/1/odometry/seed", "-1"}}, "s.json: agents[1].odometry.seed: must be >= 0 (got -1)"},
+    {{{"/agents/1/odometry/seed", "1.5"}},
+     "s.json: agents[1].odometry.seed: expected a whole number"},
+};
+
+TEST(Scenario, BaseIsValid) { EXPECT_EQ(error_of(base()), "(no error)"); }
+
+TEST(Scenario, EveryValidationErrorHasItsMessage) {
+  for (std::size_t i = 0; i < kErrorCases.size(); ++i) {
+    const ErrorCase& c = kErrorCases[i];
+    SCOPED_TRACE("case " + std::to_string(i) + ": " + c.edits.front().pointer + " = " +
+                 c.edits.front().value);
+    EXPECT_EQ(error_of(edited(c.edits)), c.message);
+  }
+}
+
+TEST(Scenario, ErrorCarriesPathAndDetail) {
+  try {
+    parse_scenario(edited({{"/agents/1/offset", "[0.5]"}}), "s.json");
+    FAIL() << "no error";
+  } catch (const ScenarioError& e) {
+    EXPECT_EQ(e.path(), "agents[1].offset");
+    EXPECT_EQ(e.detail(), "expected [Lxoff, Lyoff]");
+  }
+  EXPECT_STREQ(ScenarioError("f.json", "", "bad").what(), "f.json: bad");
+  EXPECT_STREQ(ScenarioError("f.json", "a.b", "bad").what(), "f.json: a.b: bad");
+}
+
+TEST(Scenario, NonFiniteNumberIsRejected) {
+  json j = base();
+  j["duration"] = std::nan("");
+  EXPECT_EQ(error_of(j), "s.json: duration: expected a finite number");
+  j = base();
+  j["agents"][0]["start"][2] = INFINITY;
+  EXPECT_EQ(error_of(j), "s.json: agents[0].start: expected [x, y, heading_deg]");
+}
+
+TEST(Scenario, WaypointOrderIsCheckedByValidateWaypoints) {
+  json j = base();
+  j["reference"] = json::parse(R"({"type": "waypoints", "points": [[0, 0, 0], [0, 1, 1],
+                                                                   [10, 2, 2]]})");
+  try {
+    parse_scenario(j, "s.json");
+    FAIL() << "no error";
+  } catch (const ScenarioError& e) {
+    EXPECT_EQ(e.path(), "reference.points[1]");
+    EXPECT_EQ(std::string(e.what()).rfind("s.json: reference.points[1]: ", 0), 0u) << e.what();
+  }
+  j["reference"]["points"] = json::parse("[[0, 0, 0]]");
+  try {
+    parse_scenario(j, "s.json");
+    FAIL() << "no error";
+  } catch (const ScenarioError& e) {
+    EXPECT_EQ(e.path(), "reference.points");
+  }
+}
+
+TEST(Scenario, WaypointsParse) {
+  json j = base();
+  j["reference"] = json::parse(R"({"type": "waypoints", "points": [[0, 0, 0], [5, 1, 1],
+                                                                   [10, 2, 0]]})");
+  const Scenario s = parse_scenario(j, "s.json");
+  EXPECT_EQ(s.reference.type, ReferenceType::kWaypoints);
+  ASSERT_EQ(s.reference.points.size(), 3u);
+  EXPECT_DOUBLE_EQ(s.reference.points[1].t, 5);
+  EXPECT_DOUBLE_EQ(s.reference.points[1].x, 1);
+  EXPECT_DOUBLE_EQ(s.reference.points[2].y, 0);
+}
+
+TEST(Scenario, JsonSyntaxErrorIsAScenarioError) {
+  const std::string e = text_error_of(R"({"name": "x", "duration": })");
+  EXPECT_EQ(e.rfind("s.json: invalid JSON: ", 0), 0u) << e;
+  EXPECT_NE(e.find("parse error"), std::string::npos) << e;
+  EXPECT_NE(e.find("column"), std::string::npos) << e;
+  EXPECT_EQ(e.find('\n'), std::string::npos) << e;
+  const std::string overflow = text_error_of(R"({"duration": 1e400})");
+  EXPECT_EQ(overflow.rfind("s.json: invalid JSON: ", 0), 0u) << overflow;
+  EXPECT_EQ(text_error_of(R"({"name": "x", // comment
+                              })")
+                .rfind("s.json: invalid JSON: ", 0),
+            0u);
+}
+
+TEST(Scenario, DuplicateKeyIsRejected) {
+  EXPECT_EQ(text_error_of(R"({"name": "x", "duration": 1, "duration": 2})"),
+            "s.json: duplicate key 'duration'");
+  // The same key in sibling objects is fine.
+  EXPECT_EQ(text_error_of(base().dump(2)), "(no error)");
+}
+
+TEST(Scenario, TextAndFileParse) {
+  const Scenario s = parse_scenario_text(kBase, "s.json");
+  EXPECT_EQ(s.name, "base");
+  EXPECT_EQ(s.source_json, base());
+}
+
+TEST(Scenario, UnreadableFile) {
+  try {
+    load_scenario_file("/nonexistent/x.json");
+    FAIL() << "no error";
+  } catch (const ScenarioError& e) {
+    EXPECT_STREQ(e.what(), "/nonexistent/x.json: cannot read file: No such file or directory");
+    EXPECT_EQ(e.path(), "");
+  }
+  try {
+    load_scenario_file(TESTBED_SOURCE_DIR "/scenarios");
+    FAIL() << "no error";
+  } catch (const ScenarioError& e) {
+    EXPECT_STREQ(e.what(), TESTBED_SOURCE_DIR "/scenarios: cannot read file: Is a directory");
+  }
+}
+
+TEST(Scenario, Defaults) {
+  const Scenario s = parse_scenario(json::parse(R"({
+    "name": "min", "duration": 2,
+    "reference": {"type": "circle", "speed": 0.5, "turn_rate": 0.1},
+    "agents": [{"id": "a", "robot": "agent2", "leader": "reference", "start": [0, 0, 0]}]
+  })"),
+                                    "min.json");
+  EXPECT_EQ(s.control_rate, 100);
+  EXPECT_EQ(s.substeps, 1);
+  EXPECT_EQ(s.log_rate, 100);
+  EXPECT_EQ(s.stream_rate, 50);
+  EXPECT_DOUBLE_EQ(s.hold_timeout, 0.25);
+  EXPECT_DOUBLE_EQ(s.stop_timeout, 1.0);
+  EXPECT_EQ(s.leader_loss, LeaderLossPolicy::kStop);
+  EXPECT_DOUBLE_EQ(s.gains.Ke, 1.5);
+  EXPECT_DOUBLE_EQ(s.gains.Kz, 10);
+  EXPECT_DOUBLE_EQ(s.gains.L, 0.05);
+  EXPECT_TRUE(s.robots.empty());
+  EXPECT_DOUBLE_EQ(s.reference.start.x, 0);
+  EXPECT_DOUBLE_EQ(s.reference.start.theta, 0);
+  ASSERT_EQ(s.agents.size(), 1u);
+  const AgentSpec& a = s.agents[0];
+  EXPECT_TRUE(a.follows_reference());
+  EXPECT_DOUBLE_EQ(a.params.m, control::agent2_params().m);
+  EXPECT_DOUBLE_EQ(a.follower.lx_off, 0);
+  EXPECT_DOUBLE_EQ(a.follower.ly_off, 0);
+  EXPECT_EQ(a.follower.ly_comp, control::LyCompMode::kNone);
+  EXPECT_FALSE(a.follower.ly_derivatives);
+  EXPECT_DOUBLE_EQ(a.follower.gains.Kz, 10);
+  EXPECT_FALSE(a.odometry.has_value());
+}
+
+TEST(Scenario, LogRateZeroMeansControlRate) {
+  json j = base();
+  j["log_rate"] = 0;
+  EXPECT_EQ(parse_scenario(j, "s.json").log_rate, 100);
+  j["control_rate"] = 100.0;  // a whole number written as a float is fine
+  EXPECT_EQ(parse_scenario(j, "s.json").control_rate, 100);
+}
+
+TEST(Scenario, CornerDefaults) {
+  json j = base();
+  j["reference"] = json::parse(kCorner);
+  const ReferenceSpec r = parse_scenario(j, "s.json").reference;
+  EXPECT_EQ(r.type, ReferenceType::kCorner);
+  EXPECT_EQ(r.corner, Eigen::Vector2d::Zero());
+  EXPECT_DOUBLE_EQ(r.k, 0.015625);
+  EXPECT_DOUBLE_EQ(r.t_corner, 4);
+}
+
+TEST(Scenario, DegreesBecomeRadians) {
+  json j = base();
+  j["reference"] = json::parse(R"({"type": "line", "speed": 1, "start": [1, 2, 180]})");
+  const Scenario s = parse_scenario(j, "s.json");
+  EXPECT_EQ(s.reference.type, ReferenceType::kLine);
+  EXPECT_DOUBLE_EQ(s.reference.start.x, 1);
+  EXPECT_DOUBLE_EQ(s.reference.start.y, 2);
+  EXPECT_DOUBLE_EQ(s.reference.start.theta, kPi);
+  EXPECT_DOUBLE_EQ(s.agents[0].start.theta, kPi / 2);
+  EXPECT_DOUBLE_EQ(s.agents[1].start.theta, -kPi / 4);
+  EXPECT_DOUBLE_EQ(s.agents[1].start.x, 1);
+
+  j["reference"] = json::parse(R"({"type": "corner", "corner": [1, 2], "in_heading": -90,
+                                   "out_heading": 45, "t_corner": 3, "k": 0.5})");
+  const ReferenceSpec c = parse_scenario(j, "s.json").reference;
+  EXPECT_DOUBLE_EQ(c.in_heading, -kPi / 2);
+  EXPECT_DOUBLE_EQ(c.out_heading, kPi / 4);
+  EXPECT_EQ(c.corner, Eigen::Vector2d(1, 2));
+  EXPECT_DOUBLE_EQ(c.k, 0.5);
+  // A rate is SI already: turn_rate stays in rad/s.
+  EXPECT_DOUBLE_EQ(parse_scenario(base(), "s.json").reference.turn_rate, 0.1);
+}
+
+TEST(Scenario, AgentGainsOverrideScenarioGainsKeyByKey) {
+  const Scenario s = parse_scenario(base(), "s.json");
+  EXPECT_DOUBLE_EQ(s.gains.Ke, 2);
+  EXPECT_DOUBLE_EQ(s.gains.Kz, 10);
+  const control::Gains& g0 = s.agents[0].follower.gains;
+  EXPECT_DOUBLE_EQ(g0.Ke, 2);
+  EXPECT_DOUBLE_EQ(g0.Kz, 10);
+  EXPECT_DOUBLE_EQ(g0.L, 0.05);
+  const control::Gains& g1 = s.agents[1].follower.gains;
+  EXPECT_DOUBLE_EQ(g1.Ke, 2);
+  EXPECT_DOUBLE_EQ(g1.Kz, 12);
+  EXPECT_DOUBLE_EQ(g1.L, 0.05);
+}
+
+TEST(Scenario, BaseFieldsAreResolved) {
+  const Scenario s = parse_scenario(base(), "s.json");
+  EXPECT_EQ(s.log_rate, 50);
+  ASSERT_EQ(s.robots.count("small"), 1u);
+  const AgentSpec& a2 = s.agents[1];
+  EXPECT_EQ(a2.robot, "small");
+  EXPECT_DOUBLE_EQ(a2.params.m, 4.2);
+  ASSERT_TRUE(a2.params.max_torque.has_value());
+  EXPECT_DOUBLE_EQ(*a2.params.max_torque, 1.2);
+  ASSERT_TRUE(a2.odometry.has_value());
+  EXPECT_EQ(a2.odometry->encoder.ticks_per_rev, 2048);
+  EXPECT_DOUBLE_EQ(a2.odometry->encoder.zeta, 1e-4);
+  EXPECT_DOUBLE_EQ(a2.odometry->encoder.noise, 0);
+  EXPECT_EQ(a2.odometry->encoder.seed, 7u);
+  EXPECT_EQ(a2.odometry->fix_every, 100);
+  EXPECT_EQ(s.agents[0].follower.ly_comp, control::LyCompMode::kSmooth);
+  EXPECT_DOUBLE_EQ(s.agents[0].follower.ly_off, 0.8);
+  EXPECT_EQ(s.agent_index("a2"), 1);
+  EXPECT_EQ(s.agent_index("nobody"), -1);
+}
+
+TEST(Scenario, LiveSettings) {
+  json j = base();
+  j["hold_timeout"] = 0.5;
+  j["stop_timeout"] = 0.5;
+  j["leader_loss"] = "reference";
+  j["stream_rate"] = 20;
+  const Scenario s = parse_scenario(j, "s.json");
+  EXPECT_DOUBLE_EQ(s.hold_timeout, 0.5);
+  EXPECT_DOUBLE_EQ(s.stop_timeout, 0.5);
+  EXPECT_EQ(s.leader_loss, LeaderLossPolicy::kReference);
+  EXPECT_EQ(s.stream_rate, 20);
+}
+
+TEST(Scenario, MakeTrajectoryStartsWhereTheSpecSays) {
+  ReferenceSpec c;
+  c.type = ReferenceType::kCircle;
+  c.speed = 0.5;
+  c.turn_rate = 0.1;
+  c.start = {1, 2, kPi / 2};
+  const control::ReferenceSample sc = make_trajectory(c)->sample(0);
+  EXPECT_NEAR(sc.p.x(), 1, 1e-12);
+  EXPECT_NEAR(sc.p.y(), 2, 1e-12);
+  EXPECT_NEAR(sc.dp.y(), 0.5, 1e-12);
+
+  ReferenceSpec l;
+  l.type = ReferenceType::kLemniscate;
+  l.a = 10;
+  l.c = 0.1;
+  const control::ReferenceSample sl = make_trajectory(l)->sample(0);
+  EXPECT_NEAR(sl.p.x(), 10, 1e-12);
+  EXPECT_NEAR(sl.p.y(), 0, 1e-12);
+  EXPECT_GT(sl.dp.y(), 0);  // heading 90°
+
+  ReferenceSpec k;
+  k.type = ReferenceType::kCorner;
+  k.corner = {1, 1};
+  k.in_heading = 0;
+  k.out_heading = kPi / 2;
+  k.t_corner = 4;
+  k.k = 0.015625;
+  EXPECT_NEAR(make_trajectory(k)->sample(0).p.x(), -3, 1e-12);
+  EXPECT_NEAR(make_trajectory(k)->sample(4).p.y(), 1, 1e-12);
+
+  ReferenceSpec n;
+  n.type = ReferenceType::kLine;
+  n.speed = 2;
+  n.start = {0, 0, kPi};
+  EXPECT_NEAR(make_trajectory(n)->sample(1).p.x(), -2, 1e-12);
+
+  ReferenceSpec w;
+  w.type = ReferenceType::kWaypoints;
+  w.points = {{0, 0, 0}, {1, 1, 0}, {2, 2, 1}};
+  EXPECT_NEAR(make_trajectory(w)->sample(1).p.x(), 1, 1e-9);
+}
+
+AgentSpec agent(const std::string& id, const std::string& leader) {
+  AgentSpec a;
+  a.id = id;
+  a.leader = leader;
+  return a;
+}
+
+std::string topo_error(const std::vector<AgentSpec>& agents) {
+  try {
+    topological_order(agents, "t.json");
+  } catch (const ScenarioError& e) {
+    return e.what();
+  }
+  return "(no error)";
+}
+
+TEST(Scenario, TopologicalOrderIsStableWhenFollowersComeFirst) {
+  const std::vector<AgentSpec> agents = {agent("a3", "a1"), agent("a4", "a2"),
+                                         agent("a1", "reference"), agent("a2", "reference")};
+  // Each round takes the first ready agent in file order: a1, then a3 (now ready), ...
+  EXPECT_EQ(topological_order(agents, "t.json"), (std::vector<std::size_t>{2, 0, 3, 1}));
+  const std::vector<AgentSpec> chain = {agent("c", "b"), agent("b", "a"), agent("a", "reference")};
+  EXPECT_EQ(topological_order(chain, "t.json"), (std::vector<std::size_t>{2, 1, 0}));
+  const std::vector<AgentSpec> flat = {agent("x", "reference"), agent("y", "reference")};
+  EXPECT_EQ(topological_order(flat, "t.json"), (std::vector<std::size_t>{0, 1}));
+}
+
+TEST(Scenario, EvaluationOrderOfAScenario) {
+  json j = base();
+  std::swap(j["agents"][0], j["agents"][1]);
+  const Scenario s = parse_scenario(j, "s.json");
+  EXPECT_EQ(s.agents[0].id, "a2");
+  EXPECT_EQ(s.evaluation_order(), (std::vector<std::size_t>{1, 0}));
+}
+
+TEST(Scenario, LeaderCycles) {
+  EXPECT_EQ(topo_error({agent("a", "a")}), "t.json: agents[0].leader: leader cycle a -> a");
+  EXPECT_EQ(topo_error({agent("r", "reference"), agent("a", "b"), agent("b", "a")}),
+            "t.json: agents[1].leader: leader cycle a -> b -> a");
+  // Reported from the cycle's first agent in file order, even when found through a follower.
+  EXPECT_EQ(topo_error({agent("f", "b"), agent("c", "a"), agent("a", "b"), agent("b", "c")}),
+            "t.json: agents[1].leader: leader cycle c -> a -> b -> c");
+  EXPECT_EQ(topo_error({agent("x", "reference"), agent("s", "s"), agent("y", "x")}),
+            "t.json: agents[1].leader: leader cycle s -> s");
+}
+
+TEST(Scenario, UnknownLeader) {
+  EXPECT_EQ(topo_error({agent("a", "reference"), agent("b", "ghost")}),
+            "t.json: agents[1].leader: unknown leader 'ghost'");
+  EXPECT_EQ(topo_error({agent("a", "")}), "t.json: agents[0].leader: unknown leader ''");
+}
+
+TEST(Scenario, EveryShippedScenarioParses) {
+  const std::filesystem::path dir = std::filesystem::path(TESTBED_SOURCE_DIR) / "scenarios";
+  int count = 0;
+  for (const auto& entry : std::filesystem::directory_iterator(dir)) {
+    if (entry.path().extension() != ".json") continue;
+    SCOPED_TRACE(entry.path().string());
+    const Scenario s = load_scenario_file(entry.path().string());
+    EXPECT_FALSE(s.agents.empty());
+    EXPECT_EQ(s.evaluation_order().size(), s.agents.size());
+    for (const AgentSpec& a : s.agents) {
+      EXPECT_DOUBLE_EQ(a.follower.gains.Ke, 1.5);
+      EXPECT_DOUBLE_EQ(a.follower.gains.Kz, 10);
+      EXPECT_DOUBLE_EQ(a.follower.gains.L, 0.05);
+    }
+    ++count;
+  }
+  EXPECT_GE(count, 5);
+}
+
+TEST(Scenario, CirclePentagonIsThePapers) {
+  const Scenario s = load_scenario_file(TESTBED_SOURCE_DIR "/scenarios/circle_pentagon.json");
+  EXPECT_EQ(s.name, "circle-pentagon");
+  EXPECT_DOUBLE_EQ(s.duration, 60);
+  EXPECT_EQ(s.control_rate, 1000);
+  EXPECT_EQ(s.log_rate, 100);
+  EXPECT_EQ(s.reference.type, ReferenceType::kCircle);
+  EXPECT_DOUBLE_EQ(s.reference.speed, 0.5);
+  EXPECT_DOUBLE_EQ(s.reference.turn_rate, 0.1);
+  ASSERT_EQ(s.agents.size(), 4u);
+  EXPECT_EQ(s.agents[2].leader, "a1");
+  EXPECT_EQ(s.agents[3].leader, "a2");
+  EXPECT_DOUBLE_EQ(s.agents[1].follower.ly_off, -0.8);
+  EXPECT_DOUBLE_EQ(s.agents[1].params.m, control::agent2_params().m);
+  EXPECT_DOUBLE_EQ(s.agents[2].params.m, control::agent1_params().m);
+}
+
+TEST(Scenario, CornerTrackingIsPureTracking) {
+  const Scenario s = load_scenario_file(TESTBED_SOURCE_DIR "/scenarios/corner_tracking.json");
+  ASSERT_EQ(s.agents.size(), 1u);
+  EXPECT_DOUBLE_EQ(s.agents[0].follower.lx_off, 0);
+  EXPECT_DOUBLE_EQ(s.agents[0].follower.ly_off, 0);
+  EXPECT_EQ(s.agents[0].follower.ly_comp, control::LyCompMode::kNone);
+  EXPECT_DOUBLE_EQ(s.agents[0].start.theta, -kPi / 2);
+  EXPECT_DOUBLE_EQ(s.reference.out_heading, kPi / 2);
+}
+
+}  // namespace
+}  // namespace testbed::sim

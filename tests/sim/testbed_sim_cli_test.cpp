@@ -1,0 +1,137 @@
+// testbed-sim as a user runs it: outputs, and bad input that writes nothing.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <string>
+
+namespace {
+
+namespace fs = std::filesystem;
+const std::string kBin = std::string(TESTBED_BINARY_DIR) + "/bin/testbed-sim";
+const std::string kScenarios = std::string(TESTBED_SOURCE_DIR) + "/scenarios/";
+
+struct Result {
+  int code;
+  std::string err;
+};
+
+// Runs testbed-sim with `args`, capturing stderr.
+Result run_sim(const std::string& args) {
+  const fs::path errfile = fs::temp_directory_path() / ("testbed_sim_err_" + std::to_string(::getpid()));
+  const std::string cmd = kBin + " " + args + " 2>" + errfile.string() + " >/dev/null";
+  const int status = std::system(cmd.c_str());
+  std::ifstream f(errfile);
+  std::stringstream ss;
+  ss << f.rdbuf();
+  fs::remove(errfile);
+  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, ss.str()};
+}
+
+class SimCli : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() /
+           ("testbed_sim_cli_" + std::to_string(::getpid()) + "_" +
+            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+  std::string write(const std::string& name, const std::string& text) {
+    const fs::path p = dir_ / name;
+    std::ofstream(p) << text;
+    return p.string();
+  }
+  fs::path dir_;
+};
+
+TEST_F(SimCli, WritesSamplesSummaryAndPlot) {
+  nlohmann::json j = nlohmann::json::parse(std::ifstream(kScenarios + "circle_pentagon.json"));
+  j["duration"] = 2.0;
+  const std::string sc = write("short.json", j.dump());
+  const fs::path out = dir_ / "out";
+  const Result r = run_sim(sc + " --out " + out.string() + " --plot");
+  ASSERT_EQ(r.code, 0) << r.err;
+
+  std::ifstream csv(out / "samples.csv");
+  std::string header, line;
+  std::getline(csv, header);
+  EXPECT_EQ(header, "t,agent,x,y,theta,v,omega,ex,ey,u1,u2,tau_r,tau_l");
+  int rows = 0;
+  std::string last;
+  while (std::getline(csv, line)) ++rows, last = line;
+  const int log_rate = j["log_rate"];
+  EXPECT_EQ(rows, (2 * log_rate + 1) * 4);  // t = 0 .. duration inclusive, 4 agents
+  EXPECT_EQ(last.substr(0, last.find(',')), "2");
+
+  const auto summary = nlohmann::json::parse(std::ifstream(out / "summary.json"));
+  ASSERT_EQ(summary["agents"].size(), 4u);
+  for (const auto& a : summary["agents"]) {
+    for (const char* k : {"final_error", "rms_error_second_half", "max_error_second_half",
+                          "max_torque", "last_time_error_above_0_05"})
+      EXPECT_TRUE(a.contains(k)) << k;
+  }
+  std::ifstream svg(out / "plot.svg");
+  std::string first;
+  std::getline(svg, first);
+  EXPECT_NE(first.find("<svg"), std::string::npos);
+}
+
+TEST_F(SimCli, NumbersRoundTripExactly) {
+  nlohmann::json j = nlohmann::json::parse(std::ifstream(kScenarios + "corner_tracking.json"));
+  j["duration"] = 0.5;
+  const fs::path out = dir_ / "out";
+  ASSERT_EQ(run_sim(write("c.json", j.dump()) + " --out " + out.string()).code, 0);
+  std::ifstream csv(out / "samples.csv");
+  std::string line;
+  std::getline(csv, line);
+  std::getline(csv, line);
+  std::getline(csv, line);  // second row: t = one log period
+  std::stringstream ss(line);
+  std::string cell;
+  int n = 0;
+  while (std::getline(ss, cell, ',')) {
+    if (n++ == 1) continue;  // agent id
+    const double v = std::stod(cell);
+    char buf[40];
+    std::snprintf(buf, sizeof buf, "%.17g", v);
+    EXPECT_EQ(std::stod(buf), v);
+  }
+  EXPECT_EQ(n, 13);
+}
+
+TEST_F(SimCli, BadScenarioIsOneLineExitTwoAndWritesNothing) {
+  nlohmann::json j = nlohmann::json::parse(std::ifstream(kScenarios + "circle_pentagon.json"));
+  j["agents"][2]["offset"] = "wide";
+  const std::string sc = write("scenario.json", j.dump());
+  const fs::path out = dir_ / "out";
+  const Result r = run_sim(sc + " --out " + out.string() + " --plot");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_EQ(r.err, sc + ": agents[2].offset: expected [Lxoff, Lyoff]\n");
+  EXPECT_FALSE(fs::exists(out));
+}
+
+TEST_F(SimCli, UsageErrors) {
+  const fs::path out = dir_ / "out";
+  EXPECT_EQ(run_sim("").code, 2);
+  EXPECT_EQ(run_sim(kScenarios + "circle_pentagon.json").code, 2);  // no --out
+  const Result r = run_sim(kScenarios + "circle_pentagon.json --out " + out.string() + " --frobnicate");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("unknown option '--frobnicate'"), std::string::npos) << r.err;
+  const Result missing = run_sim((dir_ / "nope.json").string() + " --out " + out.string());
+  EXPECT_EQ(missing.code, 2);
+  EXPECT_NE(missing.err.find("nope.json: cannot read file"), std::string::npos) << missing.err;
+  const Result syntax = run_sim(write("broken.json", "{\"name\": ") + " --out " + out.string());
+  EXPECT_EQ(syntax.code, 2);
+  EXPECT_NE(syntax.err.find("broken.json: "), std::string::npos) << syntax.err;
+  EXPECT_FALSE(fs::exists(out));
+  EXPECT_EQ(run_sim("--help").code, 0);
+}
+
+}  // namespace
