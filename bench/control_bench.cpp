@@ -66,8 +66,9 @@ BENCHMARK(BM_ReferenceCircle);
 // Simulator throughput: the circle pentagon (4 agents) at 1 kHz with 10 Hz logging into
 // CSV rows in memory. Reports agent-steps per second.
 void BM_SimulatorCirclePentagon(benchmark::State& st) {
-  auto j = sim::load_scenario_file(std::string(TESTBED_SOURCE_DIR) + "/scenarios/circle_pentagon.json")
-               .source_json;
+  auto j =
+      sim::load_scenario_file(std::string(TESTBED_SOURCE_DIR) + "/scenarios/circle_pentagon.json")
+          .source_json;
   j["duration"] = 10.0;
   j["log_rate"] = 10;
   const sim::Scenario sc = sim::parse_scenario(j, "bench");

@@ -6,7 +6,7 @@ namespace testbed {
 [[noreturn]] void check_failed(const char* expr, const char* file, int line, const char* msg);
 }  // namespace testbed
 
-#define TESTBED_CHECK(cond, msg)                                   \
-  do {                                                             \
+#define TESTBED_CHECK(cond, msg)                                          \
+  do {                                                                    \
     if (!(cond)) ::testbed::check_failed(#cond, __FILE__, __LINE__, msg); \
   } while (false)

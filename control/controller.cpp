@@ -37,7 +37,8 @@ void FollowerConfig::validate() const {
         lx_off);
   if (ly_derivatives && ly_comp == LyCompMode::kExact)
     throw std::invalid_argument(
-        "ly_derivatives: needs ly_comp smooth or none (exact is not differentiable at |Rc| = Lxoff)");
+        "ly_derivatives: needs ly_comp smooth or none (exact is not differentiable at |Rc| = "
+        "Lxoff)");
 }
 
 FollowerConfig pure_tracking(const Gains& gains) {
@@ -55,13 +56,13 @@ LeaderInfo leader_from_reference(const ReferenceSample& r) {
   if (v2 <= kTiny * kTiny) return li;  // at rest: Vd = ωd = 0
   const double vd = std::sqrt(v2);
   // Vd = |ṗ|, N = ẋÿ − ẏẍ, ωd = N / Vd².
-  const double pd_dd = r.dp.dot(r.ddp);                           // ½ d(V²)/dt
+  const double pd_dd = r.dp.dot(r.ddp);  // ½ d(V²)/dt
   const double n = r.dp.x() * r.ddp.y() - r.dp.y() * r.ddp.x();
   const double n_dot = r.dp.x() * r.d3p.y() - r.dp.y() * r.d3p.x();
-  const double n_ddot = r.ddp.x() * r.d3p.y() - r.ddp.y() * r.d3p.x() + r.dp.x() * r.d4p.y() -
-                        r.dp.y() * r.d4p.x();
-  const double w2_dot = 2 * pd_dd;                                          // d(V²)/dt
-  const double w2_ddot = 2 * (r.ddp.squaredNorm() + r.dp.dot(r.d3p));       // d²(V²)/dt²
+  const double n_ddot =
+      r.ddp.x() * r.d3p.y() - r.ddp.y() * r.d3p.x() + r.dp.x() * r.d4p.y() - r.dp.y() * r.d4p.x();
+  const double w2_dot = 2 * pd_dd;                                     // d(V²)/dt
+  const double w2_ddot = 2 * (r.ddp.squaredNorm() + r.dp.dot(r.d3p));  // d²(V²)/dt²
   li.vd = vd;
   li.vd_dot = pd_dd / vd;
   li.vd_ddot = (w2_ddot / 2 - li.vd_dot * li.vd_dot) / vd;  // from V² = w2: V V̈ + V̇² = ẅ2/2
@@ -99,9 +100,8 @@ void lateral_offset(const FollowerConfig& c, const LeaderInfo& li, ControlOutput
   if (c.ly_comp == LyCompMode::kNone) return;
   const bool straight = std::abs(li.omegad) <= kTiny;
   const double rc = straight ? 0.0 : li.vd / li.omegad;
-  const LyCompValue f = c.ly_comp == LyCompMode::kExact
-                            ? ly_comp_exact(rc, straight, c.lx_off)
-                            : ly_comp_smooth(rc, straight, c.lx_off);
+  const LyCompValue f = c.ly_comp == LyCompMode::kExact ? ly_comp_exact(rc, straight, c.lx_off)
+                                                        : ly_comp_smooth(rc, straight, c.lx_off);
   out.ly += f.value;
   if (!c.ly_derivatives || straight) return;
   // Rc = V/ω:  Ṙ = (V̇ω − Vω̇)/ω²,  R̈ = (V̈ − 2Ṙω̇ − Rω̈)/ω.
@@ -138,9 +138,9 @@ ControlOutput compute_control(const RobotParams& params, const FollowerConfig& c
   out.e_dot = -S * out.e + A_vel - R_dp + ly_dot_vec;
   out.z = A_vel - (R_dp - ly_dot_vec - g.Ke * out.e);
 
-  Vector2d h(params.gamma * ly / params.J * s.omega - params.eta / params.m * s.v -
-                 out.ly_dot * s.omega,
-             -params.gamma * lx / params.J * s.omega);
+  Vector2d h(
+      params.gamma * ly / params.J * s.omega - params.eta / params.m * s.v - out.ly_dot * s.omega,
+      -params.gamma * lx / params.J * s.omega);
   h += S * R_dp - R * li.ddp + Vector2d(0, out.ly_ddot) + g.Ke * out.e_dot + out.e;
   const Vector2d w = -h - g.Kz * out.z;
 
@@ -149,7 +149,8 @@ ControlOutput compute_control(const RobotParams& params, const FollowerConfig& c
   out.tau = to_torques(params, out.u_cmd);
   if (params.max_torque) {
     const double lim = *params.max_torque;
-    const WheelTorques cl{std::clamp(out.tau.right, -lim, lim), std::clamp(out.tau.left, -lim, lim)};
+    const WheelTorques cl{std::clamp(out.tau.right, -lim, lim),
+                          std::clamp(out.tau.left, -lim, lim)};
     out.saturated = cl.right != out.tau.right || cl.left != out.tau.left;
     if (out.saturated) {
       out.tau = cl;

@@ -25,9 +25,9 @@ struct Gains {
 };
 
 struct FollowerConfig {
-  double lx_off = 0;                      // Lxoff, along-track separation [m], >= 0
-  double ly_off = 0;                      // Lyoff, lateral separation [m] (+ = leader to the left)
-  LyCompMode ly_comp = LyCompMode::kNone; // curvature compensation of LY
+  double lx_off = 0;                       // Lxoff, along-track separation [m], >= 0
+  double ly_off = 0;                       // Lyoff, lateral separation [m] (+ = leader to the left)
+  LyCompMode ly_comp = LyCompMode::kNone;  // curvature compensation of LY
   // Compute L̇Y, L̈Y from the leader's curvature rate instead of neglecting them
   // (the paper's Remark 3 neglects them). Needs ly_comp none or smooth.
   bool ly_derivatives = false;
@@ -45,8 +45,8 @@ struct LeaderInfo {
   Eigen::Vector2d p = Eigen::Vector2d::Zero();    // pd [m], {U}
   Eigen::Vector2d dp = Eigen::Vector2d::Zero();   // ṗd [m/s], {U}
   Eigen::Vector2d ddp = Eigen::Vector2d::Zero();  // p̈d [m/s²], {U}
-  double vd = 0;          // leader speed Vd [m/s]
-  double omegad = 0;      // leader turn rate ωd [rad/s]
+  double vd = 0;                                  // leader speed Vd [m/s]
+  double omegad = 0;                              // leader turn rate ωd [rad/s]
   // Rates of Vd and ωd, used only with FollowerConfig::ly_derivatives.
   double vd_dot = 0, omegad_dot = 0;    // [m/s²], [rad/s²]
   double vd_ddot = 0, omegad_ddot = 0;  // [m/s³], [rad/s³]
@@ -71,10 +71,10 @@ struct ControlOutput {
   Eigen::Vector2d z = Eigen::Vector2d::Zero();      // backstepping variable [m/s]
   double lx = 0, ly = 0;                            // LX, LY [m]
   double ly_dot = 0, ly_ddot = 0;                   // L̇Y [m/s], L̈Y [m/s²] used
-  BodyInputs u_cmd;      // (u1, u2) the law asks for
-  BodyInputs u;          // (u1, u2) applied, after the torque limit
-  WheelTorques tau;      // wheel torques applied [N m]
-  bool saturated = false;  // a wheel torque was clamped to ±max_torque
+  BodyInputs u_cmd;                                 // (u1, u2) the law asks for
+  BodyInputs u;                                     // (u1, u2) applied, after the torque limit
+  WheelTorques tau;                                 // wheel torques applied [N m]
+  bool saturated = false;                           // a wheel torque was clamped to ±max_torque
 };
 
 // One evaluation of the law. Preconditions: params and config validated.

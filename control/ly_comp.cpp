@@ -5,18 +5,25 @@
 namespace testbed::control {
 
 bool parse_ly_comp_mode(std::string_view s, LyCompMode& out) {
-  if (s == "none") out = LyCompMode::kNone;
-  else if (s == "exact") out = LyCompMode::kExact;
-  else if (s == "smooth") out = LyCompMode::kSmooth;
-  else return false;
+  if (s == "none")
+    out = LyCompMode::kNone;
+  else if (s == "exact")
+    out = LyCompMode::kExact;
+  else if (s == "smooth")
+    out = LyCompMode::kSmooth;
+  else
+    return false;
   return true;
 }
 
 const char* to_string(LyCompMode m) {
   switch (m) {
-    case LyCompMode::kNone: return "none";
-    case LyCompMode::kExact: return "exact";
-    case LyCompMode::kSmooth: return "smooth";
+    case LyCompMode::kNone:
+      return "none";
+    case LyCompMode::kExact:
+      return "exact";
+    case LyCompMode::kSmooth:
+      return "smooth";
   }
   return "none";
 }
@@ -51,12 +58,12 @@ LyCompValue ly_comp_smooth(double rc, bool rc_infinite, double lambda) {
   const double d2 = del * del;
   const double a0 = rc, ap = rc + eps, am = rc - eps;
   LyCompValue out;
-  out.value = 2 * G *
-              (2 * std::atan(a0 / del) - std::atan(ap / del) - std::atan(am / del));
+  out.value = 2 * G * (2 * std::atan(a0 / del) - std::atan(ap / del) - std::atan(am / del));
   // d/dR atan(u/δ) = δ / (δ² + u²);  d²/dR² = −2 δ u / (δ² + u²)².
   const double q0 = d2 + a0 * a0, qp = d2 + ap * ap, qm = d2 + am * am;
   out.d1 = 2 * G * (2 * del / q0 - del / qp - del / qm);
-  out.d2 = 2 * G * (-4 * del * a0 / (q0 * q0) + 2 * del * ap / (qp * qp) + 2 * del * am / (qm * qm));
+  out.d2 =
+      2 * G * (-4 * del * a0 / (q0 * q0) + 2 * del * ap / (qp * qp) + 2 * del * am / (qm * qm));
   return out;
 }
 

@@ -19,10 +19,10 @@ struct Pose2 {
 Pose2 odometry_update(const Pose2& pose, double delta_right, double delta_left, double l);
 
 struct EncoderConfig {
-  int ticks_per_rev = 0;  // encoder resolution [ticks/rev]; 0 = ideal (no quantisation)
-  double zeta = 0;        // additive error ζ on each wheel's displacement per period [m]
-  double noise = 0;       // std of extra Gaussian noise per wheel per period [m], >= 0
-  std::uint64_t seed = 1; // seed of the noise generator
+  int ticks_per_rev = 0;   // encoder resolution [ticks/rev]; 0 = ideal (no quantisation)
+  double zeta = 0;         // additive error ζ on each wheel's displacement per period [m]
+  double noise = 0;        // std of extra Gaussian noise per wheel per period [m], >= 0
+  std::uint64_t seed = 1;  // seed of the noise generator
 
   // Throws std::invalid_argument naming the field.
   void validate() const;

@@ -47,7 +47,8 @@ RobotState rk4_step(const RobotParams& p, const RobotState& s, const BodyInputs&
   n.omega = s.omega + dt / 6 * (k1.omega + 2 * k2.omega + 2 * k3.omega + k4.omega);
   // ds/dt = v, and the stage values of v are s.v, s.v + dt/2 k1.v, ...
   if (distance)
-    *distance = dt / 6 * (s.v + 2 * (s.v + dt / 2 * k1.v) + 2 * (s.v + dt / 2 * k2.v) + (s.v + dt * k3.v));
+    *distance =
+        dt / 6 * (s.v + 2 * (s.v + dt / 2 * k1.v) + 2 * (s.v + dt / 2 * k2.v) + (s.v + dt * k3.v));
   return n;
 }
 

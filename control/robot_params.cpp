@@ -25,11 +25,28 @@ void RobotParams::validate() const {
   require(std::isfinite(gamma) && gamma >= 0, "gamma", ">= 0", gamma);
   require(std::isfinite(l) && l > 0, "l", "> 0", l);
   require(std::isfinite(r) && r > 0, "r", "> 0", r);
-  if (max_torque) require(std::isfinite(*max_torque) && *max_torque > 0, "max_torque", "> 0", *max_torque);
+  if (max_torque)
+    require(std::isfinite(*max_torque) && *max_torque > 0, "max_torque", "> 0", *max_torque);
 }
 
-RobotParams agent1_params() { return {.m = 27, .J = 1.42, .eta = 18.0, .gamma = 9.47, .l = 0.23, .r = 0.101, .max_torque = std::nullopt}; }
-RobotParams agent2_params() { return {.m = 25, .J = 1.03, .eta = 13.37, .gamma = 5.51, .l = 0.203, .r = 0.10, .max_torque = std::nullopt}; }
+RobotParams agent1_params() {
+  return {.m = 27,
+          .J = 1.42,
+          .eta = 18.0,
+          .gamma = 9.47,
+          .l = 0.23,
+          .r = 0.101,
+          .max_torque = std::nullopt};
+}
+RobotParams agent2_params() {
+  return {.m = 25,
+          .J = 1.03,
+          .eta = 13.37,
+          .gamma = 5.51,
+          .l = 0.203,
+          .r = 0.10,
+          .max_torque = std::nullopt};
+}
 
 std::optional<RobotParams> builtin_robot(std::string_view name) {
   if (name == "agent1") return agent1_params();

@@ -8,12 +8,12 @@
 namespace testbed::control {
 
 struct RobotParams {
-  double m = 0;      // mass [kg], > 0
-  double J = 0;      // moment of inertia about the vertical axis [kg m²], > 0
-  double eta = 0;    // viscous friction on v [kg/s], >= 0
-  double gamma = 0;  // rotational friction on ω [kg m²/s], >= 0
-  double l = 0;      // half the distance between the wheels [m], > 0
-  double r = 0;      // wheel radius [m], > 0
+  double m = 0;                      // mass [kg], > 0
+  double J = 0;                      // moment of inertia about the vertical axis [kg m²], > 0
+  double eta = 0;                    // viscous friction on v [kg/s], >= 0
+  double gamma = 0;                  // rotational friction on ω [kg m²/s], >= 0
+  double l = 0;                      // half the distance between the wheels [m], > 0
+  double r = 0;                      // wheel radius [m], > 0
   std::optional<double> max_torque;  // per-wheel torque limit [N m], > 0 if set
 
   // Throws std::invalid_argument naming the field, e.g. "m: must be > 0 (got -1)".

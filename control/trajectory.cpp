@@ -28,17 +28,20 @@ CircleTrajectory::CircleTrajectory(double speed, double turn_rate, double x0, do
 
 ReferenceSample CircleTrajectory::sample(double t) const {
   if (w_ == 0.0) return LineTrajectory(v_, x0_, y0_, th0_).sample(t);
-  const J4 th = th0_ + w_ * J4::variable(t);
-  J4 s, c;
-  sincos(th, s, c);
-  const double rho = v_ / w_;
-  const J4 x = x0_ + rho * (s - std::sin(th0_));
-  const J4 y = y0_ - rho * (c - std::cos(th0_));
-  ReferenceSample r = from_jets(t, x, y);
+  // θd = θ0 + ωt; each derivative of the velocity V(cos θd, sin θd) turns it by 90° and
+  // scales it by ω.
+  const double th = th0_ + w_ * t, c = std::cos(th), sn = std::sin(th);
+  const Eigen::Vector2d tangent(c, sn), normal(-sn, c);
+  ReferenceSample r;
+  r.t = t;
   // Position without the cancellation of sin θ − sin θ0 for small ω:
   // sin θ − sin θ0 = 2 cos(θ0 + ωt/2) sin(ωt/2), and likewise for cos.
   const double half = w_ * t / 2, mid = th0_ + half, chord = 2 * v_ * std::sin(half) / w_;
   r.p = {x0_ + chord * std::cos(mid), y0_ + chord * std::sin(mid)};
+  r.dp = v_ * tangent;
+  r.ddp = v_ * w_ * normal;
+  r.d3p = -v_ * w_ * w_ * tangent;
+  r.d4p = -v_ * w_ * w_ * w_ * normal;
   return r;
 }
 

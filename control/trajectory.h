@@ -15,7 +15,7 @@
 namespace testbed::control {
 
 struct ReferenceSample {
-  double t = 0;                          // experiment time [s]
+  double t = 0;                                   // experiment time [s]
   Eigen::Vector2d p = Eigen::Vector2d::Zero();    // pd [m]
   Eigen::Vector2d dp = Eigen::Vector2d::Zero();   // ṗd [m/s]
   Eigen::Vector2d ddp = Eigen::Vector2d::Zero();  // p̈d [m/s²]
@@ -94,7 +94,7 @@ class WaypointTrajectory final : public Trajectory {
   ReferenceSample sample(double t) const override;
 
  private:
-  std::vector<double> t_;                    // knot times
+  std::vector<double> t_;                       // knot times
   std::vector<std::array<double, 6>> cx_, cy_;  // per-segment coefficients in (t − t_i)
 };
 

@@ -20,8 +20,8 @@ void append_number(std::string& out, double v) {
 }  // namespace
 
 void append_csv_row(std::string& out, const std::string& agent_id, const AgentTick& k) {
-  const double values[] = {k.state.x,     k.state.y,   k.state.theta, k.state.v,
-                           k.state.omega, k.out.e.x(), k.out.e.y(),   k.out.u.u1,
+  const double values[] = {k.state.x,     k.state.y,       k.state.theta, k.state.v,
+                           k.state.omega, k.out.e.x(),     k.out.e.y(),   k.out.u.u1,
                            k.out.u.u2,    k.out.tau.right, k.out.tau.left};
   append_number(out, k.t);
   out += ',';

@@ -12,7 +12,8 @@
 namespace testbed::sim {
 
 // The samples.csv header (also used by `testbed-db export`).
-inline constexpr const char* kSamplesCsvHeader = "t,agent,x,y,theta,v,omega,ex,ey,u1,u2,tau_r,tau_l";
+inline constexpr const char* kSamplesCsvHeader =
+    "t,agent,x,y,theta,v,omega,ex,ey,u1,u2,tau_r,tau_l";
 
 // Appends one samples.csv row (numbers with 17 significant digits: round-trip exact).
 void append_csv_row(std::string& out, const std::string& agent_id, const AgentTick& tick);

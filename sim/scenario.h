@@ -34,15 +34,15 @@ enum class ReferenceType { kCircle, kLine, kLemniscate, kCorner, kWaypoints };
 
 struct ReferenceSpec {
   ReferenceType type = ReferenceType::kCircle;
-  double speed = 0;       // circle, line: Vd [m/s]
-  double turn_rate = 0;   // circle: ωd [rad/s]
-  control::Pose2 start;   // circle, line: start pose (file: [x, y, heading_deg])
-  double a = 0, c = 0;    // lemniscate: size [m], rate [rad/s]
+  double speed = 0;      // circle, line: Vd [m/s]
+  double turn_rate = 0;  // circle: ωd [rad/s]
+  control::Pose2 start;  // circle, line: start pose (file: [x, y, heading_deg])
+  double a = 0, c = 0;   // lemniscate: size [m], rate [rad/s]
   Eigen::Vector2d corner = Eigen::Vector2d::Zero();  // corner: c0 [m]
-  double in_heading = 0, out_heading = 0;             // corner [rad] (file: degrees)
-  double t_corner = 0;    // corner: tc [s]
-  double k = 0;           // corner: s(t) = k (t − tc)⁴ [m/s⁴]
-  std::vector<control::Waypoint> points;  // waypoints: [[t, x, y], ...]
+  double in_heading = 0, out_heading = 0;            // corner [rad] (file: degrees)
+  double t_corner = 0;                               // corner: tc [s]
+  double k = 0;                                      // corner: s(t) = k (t − tc)⁴ [m/s⁴]
+  std::vector<control::Waypoint> points;             // waypoints: [[t, x, y], ...]
 };
 
 std::unique_ptr<control::Trajectory> make_trajectory(const ReferenceSpec& spec);
@@ -56,11 +56,11 @@ struct OdometrySpec {
 enum class LeaderLossPolicy { kStop, kReference };
 
 struct AgentSpec {
-  std::string id;                // unique; live, the daemon of this name plays it
-  std::string robot;             // name in Scenario::robots or a built-in robot
-  control::RobotParams params;   // resolved from `robot`
-  std::string leader;            // "reference" or another agent's id
-  control::Pose2 start;          // start pose (file: [x, y, heading_deg]); starts at rest
+  std::string id;                    // unique; live, the daemon of this name plays it
+  std::string robot;                 // name in Scenario::robots or a built-in robot
+  control::RobotParams params;       // resolved from `robot`
+  std::string leader;                // "reference" or another agent's id
+  control::Pose2 start;              // start pose (file: [x, y, heading_deg]); starts at rest
   control::FollowerConfig follower;  // offset, ly_comp, ly_derivatives, gains (merged)
   std::optional<OdometrySpec> odometry;
 
@@ -77,7 +77,7 @@ struct Scenario {
   double hold_timeout = 0.25;  // live: keep extrapolating this long without input [s]
   double stop_timeout = 1.0;   // live: controlled stop after this long without input [s]
   LeaderLossPolicy leader_loss = LeaderLossPolicy::kStop;
-  control::Gains gains;        // scenario-wide gains; agents may override each
+  control::Gains gains;  // scenario-wide gains; agents may override each
   std::map<std::string, control::RobotParams> robots;  // robots defined in the file
   ReferenceSpec reference;
   std::vector<AgentSpec> agents;  // in file order

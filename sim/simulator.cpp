@@ -14,13 +14,13 @@ using control::RobotState;
 
 struct Simulator::Agent {
   const AgentSpec* spec = nullptr;
-  int leader = -1;              // index of the robot leader, -1 = reference
-  RobotState state;             // true plant state
-  control::Pose2 estimate;      // odometry estimate (odometry agents)
+  int leader = -1;          // index of the robot leader, -1 = reference
+  RobotState state;         // true plant state
+  control::Pose2 estimate;  // odometry estimate (odometry agents)
   std::optional<control::EncoderModel> encoder;
   long periods_since_fix = 0;
-  ControlOutput out;            // computed at the current tick, held over the period
-  RobotState used;              // what the controller saw at the current tick
+  ControlOutput out;  // computed at the current tick, held over the period
+  RobotState used;    // what the controller saw at the current tick
   double sum_e2_2nd = 0;
   long n_2nd = 0;
 };
@@ -102,8 +102,8 @@ void Simulator::step(const std::function<void(const AgentTick&)>* on_tick) {
         const auto wheels =
             control::wheel_displacements(distance, a.state.theta - theta0, a.spec->params.l);
         const auto measured = a.encoder->read(wheels.right, wheels.left);
-        a.estimate = control::odometry_update(a.estimate, measured.right, measured.left,
-                                              a.spec->params.l);
+        a.estimate =
+            control::odometry_update(a.estimate, measured.right, measured.left, a.spec->params.l);
         const int n = a.spec->odometry->fix_every;
         if (n > 0 && ++a.periods_since_fix % n == 0)
           a.estimate = {a.state.x, a.state.y, a.state.theta};

@@ -21,25 +21,25 @@ namespace testbed::sim {
 
 // One agent at one tick, as logged.
 struct AgentTick {
-  double t = 0;                  // [s]
-  std::size_t agent = 0;         // index into Scenario::agents
-  control::RobotState state;     // true state at t, before integration
-  control::RobotState used;      // state the controller used (odometry estimate, if any)
-  control::ControlOutput out;    // error, inputs computed at t
+  double t = 0;                // [s]
+  std::size_t agent = 0;       // index into Scenario::agents
+  control::RobotState state;   // true state at t, before integration
+  control::RobotState used;    // state the controller used (odometry estimate, if any)
+  control::ControlOutput out;  // error, inputs computed at t
   Eigen::Vector2d leader_point = Eigen::Vector2d::Zero();  // pd at t
 };
 
 // Running statistics of one agent, on every control tick.
 struct AgentStats {
-  double final_error = 0;          // |e| at the last tick [m]
-  double rms_error_2nd_half = 0;   // [m]
-  double max_error_2nd_half = 0;   // [m]
-  double max_torque = 0;           // max over the run of max(|τr|, |τl|) [N m]
-  double time_at_torque_limit = 0; // [s]
-  double last_above_005 = 0;       // last t with |e| > 0.05 m [s]; 0 if never
-  double max_z_2nd_half = 0;       // [m/s]
-  double max_abs_omega = 0;        // over the run [rad/s]
-  double max_estimate_error = 0;   // max |p̂ − p| [m] (odometry agents)
+  double final_error = 0;           // |e| at the last tick [m]
+  double rms_error_2nd_half = 0;    // [m]
+  double max_error_2nd_half = 0;    // [m]
+  double max_torque = 0;            // max over the run of max(|τr|, |τl|) [N m]
+  double time_at_torque_limit = 0;  // [s]
+  double last_above_005 = 0;        // last t with |e| > 0.05 m [s]; 0 if never
+  double max_z_2nd_half = 0;        // [m/s]
+  double max_abs_omega = 0;         // over the run [rad/s]
+  double max_estimate_error = 0;    // max |p̂ − p| [m] (odometry agents)
 };
 
 class Simulator {

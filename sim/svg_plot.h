@@ -20,15 +20,15 @@ struct PlotPose {
 
 struct PlotAgent {
   std::string id;
-  std::string leader;            // "reference" or another agent's id
-  std::vector<PlotPose> path;    // in time order, same times for every agent
+  std::string leader;          // "reference" or another agent's id
+  std::vector<PlotPose> path;  // in time order, same times for every agent
 };
 
 struct PlotData {
   std::string title;
   std::vector<PlotPose> reference;  // reference path (error unused), same times
   std::vector<PlotAgent> agents;
-  int snapshots = 4;                // instants at which robots and links are drawn
+  int snapshots = 4;  // instants at which robots and links are drawn
 };
 
 // Writes a complete SVG document (no external resources). Empty series are allowed.

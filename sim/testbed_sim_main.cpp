@@ -95,7 +95,9 @@ int run(const Options& o) {
         csv.write(k);
         if (o.plot) plot.add(k);
       },
-      [&](long done, long total) { bar.update(done, total, sim.time() - 1.0 / sc.control_rate, sc.duration); });
+      [&](long done, long total) {
+        bar.update(done, total, sim.time() - 1.0 / sc.control_rate, sc.duration);
+      });
   csv.close();
 
   const nlohmann::json summary = make_summary(sc, sim.stats());

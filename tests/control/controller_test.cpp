@@ -104,8 +104,8 @@ ControlOutput pure_tracking_by_hand(const RobotParams& p, const Gains& g, const 
   const Vector2d av(s.v, g.L * s.omega);
   o.e_dot = -S * o.e + av - R * li.dp;
   o.z = av - (R * li.dp - g.Ke * o.e);
-  const Vector2d h = Vector2d(-p.eta / p.m * s.v, -p.gamma * g.L / p.J * s.omega) +
-                     S * R * li.dp - R * li.ddp + g.Ke * o.e_dot + o.e;
+  const Vector2d h = Vector2d(-p.eta / p.m * s.v, -p.gamma * g.L / p.J * s.omega) + S * R * li.dp -
+                     R * li.ddp + g.Ke * o.e_dot + o.e;
   const Vector2d w = -h - g.Kz * o.z;
   o.u = {p.m * w.x(), p.J / g.L * w.y()};
   return o;

@@ -15,7 +15,7 @@ TEST(LyComp, ExactMatchesDefinition) {
   EXPECT_NEAR(ly_comp_exact(-5, false, lambda).value, -(5 - std::sqrt(25 - 0.25)), 1e-15);
   EXPECT_EQ(ly_comp_exact(0.3, false, lambda).value, 0.3);  // |Rc| < λ: Rc
   EXPECT_EQ(ly_comp_exact(0.5, false, lambda).value, 0.5);  // peak at |Rc| = λ
-  EXPECT_EQ(ly_comp_exact(7, false, 0.0).value, 0.0);      // λ = 0: no compensation
+  EXPECT_EQ(ly_comp_exact(7, false, 0.0).value, 0.0);       // λ = 0: no compensation
 }
 
 TEST(LyComp, SmoothPeakIsAbout047AgainstExact05) {
@@ -59,12 +59,14 @@ TEST(LyComp, DerivativesMatchFiniteDifferences) {
   for (double lambda : {0.3, 0.5}) {
     for (double rc : {-4.0, -0.9, -0.2, 0.1, 0.45, 0.7, 2.0, 8.0}) {
       const auto c = ly_comp_smooth(rc, false, lambda);
-      const auto p = ly_comp_smooth(rc + h, false, lambda), m = ly_comp_smooth(rc - h, false, lambda);
+      const auto p = ly_comp_smooth(rc + h, false, lambda),
+                 m = ly_comp_smooth(rc - h, false, lambda);
       EXPECT_NEAR(c.d1, (p.value - m.value) / (2 * h), 1e-6);
       EXPECT_NEAR(c.d2, (p.d1 - m.d1) / (2 * h), 1e-5);
       if (std::abs(std::abs(rc) - lambda) > 0.1) {
         const auto ce = ly_comp_exact(rc, false, lambda);
-        const auto pe = ly_comp_exact(rc + h, false, lambda), me = ly_comp_exact(rc - h, false, lambda);
+        const auto pe = ly_comp_exact(rc + h, false, lambda),
+                   me = ly_comp_exact(rc - h, false, lambda);
         EXPECT_NEAR(ce.d1, (pe.value - me.value) / (2 * h), 1e-6);
         EXPECT_NEAR(ce.d2, (pe.d1 - me.d1) / (2 * h), 1e-4);
       }

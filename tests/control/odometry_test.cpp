@@ -70,7 +70,8 @@ TEST(Odometry, AdditiveZetaErrorStaysWithinNZeta) {
 TEST(Odometry, AdditiveZetaOnAStraightLineGivesExactlyNZeta) {
   EncoderModel enc({.ticks_per_rev = 0, .zeta = 2e-4, .noise = 0, .seed = 1}, 0.101);
   const DriveResult r = drive(0.4, 0.0, 500, 0.01, &enc);
-  const double along = (r.estimate.x - r.truth.x) * std::cos(0.3) + (r.estimate.y - r.truth.y) * std::sin(0.3);
+  const double along =
+      (r.estimate.x - r.truth.x) * std::cos(0.3) + (r.estimate.y - r.truth.y) * std::sin(0.3);
   EXPECT_NEAR(along, 500 * 2e-4, 1e-9);
 }
 

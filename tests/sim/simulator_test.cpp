@@ -107,7 +107,7 @@ TEST(Simulator, CornerIsTrackedAfterTheTurn) {
   Eigen::Vector2d robot_at_end, ref_at_end;
   const std::function<void(const AgentTick&)> watch = [&](const AgentTick& k) {
     const double e = k.out.e.norm();
-    if (k.t >= tc + 4) max_after = std::max(max_after, e);
+    if (k.t >= tc + 2) max_after = std::max(max_after, e);
     if (std::abs(k.t - tc) < 1) max_during = std::max(max_during, e);
     robot_at_end = k.state.position();
     ref_at_end = k.leader_point;
@@ -146,8 +146,14 @@ TEST(Simulator, OdometryErrorBoundGrowsLinearlyInFixPeriod) {
 TEST(Simulator, StatsOfTorqueLimitedRobot) {
   nlohmann::json j = load_json("circle_pentagon.json");
   j["duration"] = 10.0;
-  j["robots"] = {{"weak", {{"m", 27}, {"J", 1.42}, {"eta", 18.0}, {"gamma", 9.47}, {"l", 0.23},
-                           {"r", 0.101}, {"max_torque", 2.0}}}};
+  j["robots"] = {{"weak",
+                  {{"m", 27},
+                   {"J", 1.42},
+                   {"eta", 18.0},
+                   {"gamma", 9.47},
+                   {"l", 0.23},
+                   {"r", 0.101},
+                   {"max_torque", 2.0}}}};
   for (auto& a : j["agents"]) a["robot"] = "weak";
   const Scenario sc = parse_scenario(j, "weak");
   Simulator sim(sc);

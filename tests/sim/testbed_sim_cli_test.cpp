@@ -23,7 +23,8 @@ struct Result {
 
 // Runs testbed-sim with `args`, capturing stderr.
 Result run_sim(const std::string& args) {
-  const fs::path errfile = fs::temp_directory_path() / ("testbed_sim_err_" + std::to_string(::getpid()));
+  const fs::path errfile =
+      fs::temp_directory_path() / ("testbed_sim_err_" + std::to_string(::getpid()));
   const std::string cmd = kBin + " " + args + " 2>" + errfile.string() + " >/dev/null";
   const int status = std::system(cmd.c_str());
   std::ifstream f(errfile);
@@ -121,7 +122,8 @@ TEST_F(SimCli, UsageErrors) {
   const fs::path out = dir_ / "out";
   EXPECT_EQ(run_sim("").code, 2);
   EXPECT_EQ(run_sim(kScenarios + "circle_pentagon.json").code, 2);  // no --out
-  const Result r = run_sim(kScenarios + "circle_pentagon.json --out " + out.string() + " --frobnicate");
+  const Result r =
+      run_sim(kScenarios + "circle_pentagon.json --out " + out.string() + " --frobnicate");
   EXPECT_EQ(r.code, 2);
   EXPECT_NE(r.err.find("unknown option '--frobnicate'"), std::string::npos) << r.err;
   const Result missing = run_sim((dir_ / "nope.json").string() + " --out " + out.string());
