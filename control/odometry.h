@@ -58,6 +58,20 @@ class EncoderModel {
 // Wheel displacements of one period from the body motion: Δr = Δs + l Δθ, Δl = Δs − l Δθ.
 WheelDisplacements wheel_displacements(double distance, double delta_theta, double l);
 
+// The dead-reckoning estimate of one robot, corrected by an absolute fix when one comes.
+class OdometryEstimator {
+ public:
+  OdometryEstimator(const Pose2& start, double half_wheel_distance)
+      : pose_(start), l_(half_wheel_distance) {}
+  void update(const WheelDisplacements& w) { pose_ = odometry_update(pose_, w.right, w.left, l_); }
+  void fix(const Pose2& absolute) { pose_ = absolute; }
+  const Pose2& pose() const { return pose_; }
+
+ private:
+  Pose2 pose_;
+  double l_;
+};
+
 // Theorem 2: ultimate bound on |z| with an absolute fix every N periods,
 //   |z| ≤ (√2 Ke N ζ / (Kz γ′)) (Kz² + ωM²)^½,   γ′ ∈ (0, 1).
 double theorem2_bound(double Ke, double Kz, int N, double zeta, double omega_max,

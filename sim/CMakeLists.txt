@@ -2,6 +2,7 @@
 add_library(sim
   scenario.cpp
   simulator.cpp
+  simulated_robot.cpp
   outputs.cpp
   svg_plot.cpp)
 target_include_directories(sim PUBLIC ${PROJECT_SOURCE_DIR})

@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "control/check.h"
+#include "sim/simulated_robot.h"
 
 namespace testbed::sim {
 
@@ -13,14 +14,14 @@ using control::LeaderInfo;
 using control::RobotState;
 
 struct Simulator::Agent {
-  const AgentSpec* spec = nullptr;
-  int leader = -1;          // index of the robot leader, -1 = reference
-  RobotState state;         // true plant state
-  control::Pose2 estimate;  // odometry estimate (odometry agents)
-  std::optional<control::EncoderModel> encoder;
-  long periods_since_fix = 0;
-  ControlOutput out;  // computed at the current tick, held over the period
-  RobotState used;    // what the controller saw at the current tick
+  Agent(const AgentSpec& s, int substeps)
+      : spec(&s), robot(s.params, s.start, s.odometry, substeps), estimate(s.start, s.params.l) {}
+  const AgentSpec* spec;
+  int leader = -1;                      // index of the robot leader, -1 = reference
+  SimulatedRobot robot;                 // the plant, its encoders and fixes
+  control::OdometryEstimator estimate;  // what the controller believes
+  ControlOutput out;                    // computed at the current tick, held over the period
+  RobotState used;                      // what the controller saw at the current tick
   double sum_e2_2nd = 0;
   long n_2nd = 0;
 };
@@ -30,16 +31,11 @@ Simulator::Simulator(const Scenario& sc) : sc_(sc), traj_(make_trajectory(sc.ref
   dt_ = 1.0 / sc.control_rate;
   ticks_ = std::lround(sc.duration * sc.control_rate) + 1;
   log_every_ = sc.control_rate / sc.log_rate;
-  agents_.resize(sc.agents.size());
+  agents_.reserve(sc.agents.size());
   stats_.resize(sc.agents.size());
-  for (std::size_t i = 0; i < sc.agents.size(); ++i) {
-    const AgentSpec& spec = sc.agents[i];
-    Agent& a = agents_[i];
-    a.spec = &spec;
+  for (const AgentSpec& spec : sc.agents) {
+    Agent& a = agents_.emplace_back(spec, sc.substeps);
     a.leader = spec.follows_reference() ? -1 : sc.agent_index(spec.leader);
-    a.state = {spec.start.x, spec.start.y, spec.start.theta, 0.0, 0.0};
-    a.estimate = spec.start;
-    if (spec.odometry) a.encoder.emplace(spec.odometry->encoder, spec.params.r);
   }
 }
 
@@ -47,7 +43,9 @@ Simulator::~Simulator() = default;
 
 double Simulator::time() const { return static_cast<double>(k_) * dt_; }
 
-const RobotState& Simulator::true_state(std::size_t agent) const { return agents_[agent].state; }
+const RobotState& Simulator::true_state(std::size_t agent) const {
+  return agents_[agent].robot.state();
+}
 
 void Simulator::step(const std::function<void(const AgentTick&)>* on_tick) {
   TESTBED_CHECK(!done(), "step() after the last tick");
@@ -57,12 +55,9 @@ void Simulator::step(const std::function<void(const AgentTick&)>* on_tick) {
   const LeaderInfo ref_info = control::leader_from_reference(ref);
   for (std::size_t i : order_) {
     Agent& a = agents_[i];
-    a.used = a.state;
-    if (a.encoder) {
-      a.used.x = a.estimate.x;
-      a.used.y = a.estimate.y;
-      a.used.theta = a.estimate.theta;
-    }
+    const RobotState& truth = a.robot.state();
+    const control::Pose2& est = a.estimate.pose();
+    a.used = {est.x, est.y, est.theta, truth.v, truth.omega};
     LeaderInfo li = ref_info;
     if (a.leader >= 0) {
       const Agent& l = agents_[static_cast<std::size_t>(a.leader)];
@@ -76,38 +71,23 @@ void Simulator::step(const std::function<void(const AgentTick&)>* on_tick) {
     if (err > 0.05) s.last_above_005 = t;
     s.max_torque = std::max({s.max_torque, std::abs(a.out.tau.right), std::abs(a.out.tau.left)});
     if (a.out.saturated) s.time_at_torque_limit += dt_;
-    s.max_abs_omega = std::max(s.max_abs_omega, std::abs(a.state.omega));
-    if (a.encoder)
-      s.max_estimate_error = std::max(
-          s.max_estimate_error, std::hypot(a.estimate.x - a.state.x, a.estimate.y - a.state.y));
+    s.max_abs_omega = std::max(s.max_abs_omega, std::abs(truth.omega));
+    if (a.spec->odometry)
+      s.max_estimate_error =
+          std::max(s.max_estimate_error, std::hypot(est.x - truth.x, est.y - truth.y));
     if (second_half) {
       a.sum_e2_2nd += err * err;
       ++a.n_2nd;
       s.max_error_2nd_half = std::max(s.max_error_2nd_half, err);
       s.max_z_2nd_half = std::max(s.max_z_2nd_half, a.out.z.norm());
     }
-    if (on_tick) (*on_tick)(AgentTick{t, i, a.state, a.used, a.out, li.p});
+    if (on_tick) (*on_tick)(AgentTick{t, i, truth, a.used, a.out, li.p});
   }
   if (k_ + 1 < ticks_) {
-    const double h = dt_ / sc_.substeps;
     for (Agent& a : agents_) {
-      const double theta0 = a.state.theta;
-      double distance = 0;
-      for (int j = 0; j < sc_.substeps; ++j) {
-        double ds = 0;
-        a.state = control::rk4_step(a.spec->params, a.state, a.out.u, h, &ds);
-        distance += ds;
-      }
-      if (a.encoder) {
-        const auto wheels =
-            control::wheel_displacements(distance, a.state.theta - theta0, a.spec->params.l);
-        const auto measured = a.encoder->read(wheels.right, wheels.left);
-        a.estimate =
-            control::odometry_update(a.estimate, measured.right, measured.left, a.spec->params.l);
-        const int n = a.spec->odometry->fix_every;
-        if (n > 0 && ++a.periods_since_fix % n == 0)
-          a.estimate = {a.state.x, a.state.y, a.state.theta};
-      }
+      const SensedPeriod sensed = a.robot.advance(a.out.u, dt_);
+      a.estimate.update(sensed.wheels);
+      if (sensed.fix) a.estimate.fix(*sensed.fix);
     }
   }
   ++k_;

@@ -1,0 +1,3 @@
+# protocol: the UDP wire format shared by testbed-server and testbed-robot. No IO.
+add_library(protocol messages.cpp)
+target_include_directories(protocol PUBLIC ${PROJECT_SOURCE_DIR})
