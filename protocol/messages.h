@@ -278,7 +278,7 @@ enum class DecodeError {
   kUnknownType,
   kLengthMismatch,  // header body_length differs from the datagram
   kBadBody,         // body shorter or longer than the message's layout
-  kBadField,        // a value out of range (enum, string length, non-finite number)
+  kBadField,        // a value out of range (an enum, a non-finite number)
 };
 const char* to_string(DecodeError e);
 

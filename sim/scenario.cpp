@@ -509,7 +509,8 @@ Scenario parse_scenario_text(const std::string& text, const std::string& source)
   return parse_scenario(j, source);
 }
 
-Scenario load_scenario_file(const std::string& path) {
+namespace {
+std::string read_text(const std::string& path) {
   struct Closer {
     void operator()(std::FILE* f) const { std::fclose(f); }
   };
@@ -520,7 +521,26 @@ Scenario load_scenario_file(const std::string& path) {
   char buf[1 << 16];
   for (std::size_t n; (n = std::fread(buf, 1, sizeof buf, f.get())) > 0;) text.append(buf, n);
   if (std::ferror(f.get())) cannot_read(path);
-  return parse_scenario_text(text, path);
+  return text;
+}
+}  // namespace
+
+Scenario load_scenario_file(const std::string& path) {
+  return parse_scenario_text(read_text(path), path);
+}
+
+control::RobotParams parse_robot_params(const json& j, const std::string& source) {
+  return parse_robot(Reader(j, "", source));
+}
+
+control::RobotParams load_robot_file(const std::string& path) {
+  json j;
+  try {
+    j = json::parse(read_text(path));
+  } catch (const json::exception& e) {
+    throw ScenarioError(path, "", std::string("invalid JSON: ") + e.what());
+  }
+  return parse_robot_params(j, path);
 }
 
 }  // namespace testbed::sim

@@ -97,6 +97,11 @@ Scenario parse_scenario_text(const std::string& text, const std::string& source)
 // Read and parse a file; `source` in messages is the path as given.
 Scenario load_scenario_file(const std::string& path);
 
+// A robot parameter object {"m", "J", "eta", "gamma", "l", "r", "max_torque"?} (the
+// entries of a scenario's "robots"), from JSON or a file; errors as ScenarioError.
+control::RobotParams parse_robot_params(const nlohmann::json& j, const std::string& source);
+control::RobotParams load_robot_file(const std::string& path);
+
 // Orders agents leaders first; throws ScenarioError (path "agents[i].leader") on an
 // unknown leader or a cycle. Exposed for tests.
 std::vector<std::size_t> topological_order(const std::vector<AgentSpec>& agents,

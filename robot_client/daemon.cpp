@@ -1,0 +1,227 @@
+#include "robot_client/daemon.h"
+
+#include <sys/socket.h>
+
+#include <cerrno>
+#include <chrono>
+#include <cstdio>
+#include <ctime>
+
+#include "protocol/clock.h"
+
+namespace testbed::robot {
+
+namespace asio = boost::asio;
+using asio::ip::udp;
+using protocol::monotonic_ns;
+
+namespace {
+
+constexpr auto kTick = std::chrono::milliseconds(100);  // HELLO / PING cadence (wall)
+constexpr std::int64_t kServerSilenceNs = 1'500'000'000;  // no PONG this long: HELLO again
+
+protocol::WireRobotParams to_wire(const control::RobotParams& p) {
+  return {p.m, p.J, p.eta, p.gamma, p.l, p.r, p.max_torque.value_or(0.0)};
+}
+
+void sleep_until(std::int64_t deadline_ns) {
+  timespec ts{static_cast<time_t>(deadline_ns / 1'000'000'000),
+              static_cast<long>(deadline_ns % 1'000'000'000)};
+  while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr) == EINTR) {
+  }
+}
+
+}  // namespace
+
+RobotDaemon::RobotDaemon(asio::io_context& io, DaemonConfig config, std::unique_ptr<Drive> drive)
+    : io_(io), cfg_(std::move(config)), drive_(std::move(drive)), socket_(io), timer_(io) {
+  socket_.open(cfg_.server.protocol());
+  socket_.bind(udp::endpoint(cfg_.server.address().is_loopback() && cfg_.server.address().is_v4()
+                                 ? asio::ip::address(asio::ip::address_v4::loopback())
+                                 : asio::ip::address(),
+                             0));
+  socket_.non_blocking(true);
+}
+
+RobotDaemon::~RobotDaemon() { stop(); }
+
+void RobotDaemon::log(const std::string& line) const {
+  if (cfg_.verbose) std::fprintf(stderr, "testbed-robot %s: %s\n", cfg_.name.c_str(), line.c_str());
+}
+
+template <class M>
+void RobotDaemon::send(const M& msg) {
+  std::array<std::uint8_t, protocol::kMaxDatagram> buf{};
+  protocol::Header h;
+  h.sender = robot_id_.load();
+  h.seq = ++seq_;
+  h.send_time_ns = monotonic_ns();
+  const std::size_t n = protocol::encode(h, msg, buf);
+  boost::system::error_code ec;
+  if (n) socket_.send_to(asio::buffer(buf.data(), n), cfg_.server, 0, ec);
+}
+
+void RobotDaemon::start() {
+  running_ = true;
+  control_ = std::thread([this] { control_loop(); });
+  receive();
+  send_hello();
+  arm_timer();
+}
+
+void RobotDaemon::stop() {
+  if (!running_.exchange(false)) return;
+  if (control_.joinable()) control_.join();  // its last act is zero torque
+  asio::post(io_, [this] {
+    boost::system::error_code ec;
+    timer_.cancel();
+    socket_.close(ec);
+  });
+}
+
+void RobotDaemon::send_hello() {
+  protocol::Hello h;
+  h.name.assign(cfg_.name);
+  h.plant = cfg_.plant;
+  h.params = to_wire(cfg_.defaults.params);
+  h.control_rate = static_cast<std::uint16_t>(cfg_.defaults.control_rate);
+  h.report_rate = static_cast<std::uint16_t>(cfg_.defaults.report_rate);
+  send(h);
+}
+
+void RobotDaemon::send_ping() { send(protocol::Ping{++ping_id_}); }
+
+void RobotDaemon::arm_timer() {
+  timer_.expires_after(kTick);
+  timer_.async_wait([this](const boost::system::error_code& ec) {
+    if (ec || !running_) return;
+    const bool silent = monotonic_ns() - last_pong_ns_ > kServerSilenceNs;
+    if (!welcomed() || silent) {
+      if (welcomed() && silent) log("server silent: saying HELLO again");
+      if (++ticks_ % 5 == 0 || !welcomed()) send_hello();
+    }
+    send_ping();
+    arm_timer();
+  });
+}
+
+void RobotDaemon::receive() {
+  socket_.async_receive_from(asio::buffer(rx_), rx_from_,
+                             [this](const boost::system::error_code& ec, std::size_t n) {
+                               if (ec == asio::error::operation_aborted || !socket_.is_open()) return;
+                               if (!ec) on_datagram(n);
+                               receive();
+                             });
+}
+
+void RobotDaemon::on_datagram(std::size_t n) {
+  const std::int64_t now = monotonic_ns();
+  ++counters_.datagrams_in;
+  if (rx_from_ != cfg_.server) return ++counters_.rejected, void();
+  const protocol::Decoded d = protocol::decode({rx_.data(), n});
+  if (!d.ok() || d.header.sender != protocol::kServerId) return ++counters_.rejected, void();
+  const std::uint32_t seq = d.header.seq;
+  auto command = [&](Command c) {
+    c.seq = seq;
+    if (!commands_.push(c)) ++counters_.rejected;
+  };
+  std::visit(
+      [&](const auto& m) {
+        using M = std::decay_t<decltype(m)>;
+        if constexpr (std::is_same_v<M, protocol::Welcome>) {
+          if (m.status != protocol::WelcomeStatus::kOk) {
+            log(m.status == protocol::WelcomeStatus::kNameInUse ? "refused: name in use"
+                                                                : "refused: server full");
+            return;
+          }
+          if (robot_id_.exchange(m.robot_id) != m.robot_id) log("welcomed as robot " + std::to_string(m.robot_id));
+          last_command_seq_ = 0;
+          last_input_seq_ = 0;  // a restarted server numbers from 1 again
+          last_pong_ns_ = now;
+        } else if constexpr (std::is_same_v<M, protocol::Assign>) {
+          command({.kind = CommandKind::kAssign, .assign = m, .start = {}, .experiment = m.experiment, .seq = 0});
+        } else if constexpr (std::is_same_v<M, protocol::Start>) {
+          command({.kind = CommandKind::kStart, .assign = {}, .start = m, .experiment = m.experiment, .seq = 0});
+        } else if constexpr (std::is_same_v<M, protocol::Stop>) {
+          command({.kind = CommandKind::kStop, .assign = {}, .start = {}, .experiment = m.experiment, .seq = 0});
+        } else if constexpr (std::is_same_v<M, protocol::Estop>) {
+          command({.kind = CommandKind::kEstop, .assign = {}, .start = {}, .experiment = 0, .seq = 0});
+        } else if constexpr (std::is_same_v<M, protocol::Reference> ||
+                             std::is_same_v<M, protocol::LeaderState>) {
+          // Never use older data than we have: stale, duplicated and reordered
+          // datagrams are recognised by their sequence number.
+          if (seq <= last_input_seq_) return ++counters_.stale, void();
+          last_input_seq_ = seq;
+          InputSample in;
+          in.seq = seq;
+          in.arrival_ns = now;
+          in.experiment = m.experiment;
+          if constexpr (std::is_same_v<M, protocol::Reference>) {
+            in.kind = InputKind::kReference;
+            in.reference = m;
+          } else {
+            in.kind = InputKind::kLeader;
+            in.leader = m;
+          }
+          input_.store(in);
+        } else if constexpr (std::is_same_v<M, protocol::Pong>) {
+          clock_.add(m.ping_send_ns, m.ping_recv_ns, d.header.send_time_ns, now);
+          rtt_ns_ = clock_.rtt_ns();
+          offset_ns_ = clock_.offset_ns();
+          last_pong_ns_ = now;
+        } else {
+          ++counters_.rejected;  // not for a daemon
+        }
+      },
+      d.message);
+}
+
+void RobotDaemon::control_loop() {
+  RobotAgent agent(cfg_.defaults, *drive_);
+  std::int64_t period = 1'000'000'000 / agent.control_rate();
+  std::int64_t next = monotonic_ns();
+  const int fd = socket_.native_handle();
+  const auto server = cfg_.server;
+  std::array<std::uint8_t, protocol::kMaxDatagram> buf{};
+  auto send_now = [&](const protocol::Message& msg) {
+    protocol::Header h;
+    h.sender = robot_id_.load();
+    h.seq = ++seq_;
+    h.send_time_ns = monotonic_ns();
+    const std::size_t n = protocol::encode(h, msg, buf);
+    if (n == 0 || ::sendto(fd, buf.data(), n, MSG_DONTWAIT, server.data(), server.size()) < 0)
+      ++counters_.reports_dropped;
+  };
+  while (running_) {
+    while (auto c = commands_.pop()) {
+      const bool ok = agent.handle(*c);
+      const auto type = c->kind == CommandKind::kAssign  ? protocol::MsgType::kAssign
+                        : c->kind == CommandKind::kStart ? protocol::MsgType::kStart
+                        : c->kind == CommandKind::kStop  ? protocol::MsgType::kStop
+                                                         : protocol::MsgType::kEstop;
+      send_now(protocol::Ack{type, c->seq, ok ? protocol::AckStatus::kOk : protocol::AckStatus::kRefused});
+      period = static_cast<std::int64_t>(1e9 / (agent.control_rate() * agent.time_scale()));
+      if (ok && c->kind == CommandKind::kStart) {
+        next = std::max(agent.start_time_ns(), monotonic_ns());
+        sleep_until(next);  // tick 0 at experiment time 0
+      }
+    }
+    agent.set_clock(rtt_ns_.load(), offset_ns_.load());
+    const InputSample in = input_.load();
+    const std::int64_t t0 = monotonic_ns();
+    const TickOutput out = agent.tick(in);
+    drive_->apply(out.tau);
+    if (out.report_due) send_now(out.state);
+    const std::int64_t t1 = monotonic_ns();
+    agent.note_exec_time(static_cast<double>(t1 - t0) / 1e3);
+    next += period;
+    if (t1 > next) {
+      agent.count_overrun();
+      if (t1 - next > 500'000'000) next = t1;  // far behind (a stall): resume from now
+    }
+    sleep_until(next);
+  }
+  drive_->apply({});
+}
+
+}  // namespace testbed::robot

@@ -1,0 +1,86 @@
+// One robot daemon: the network side on the shared io_context (HELLO, PING, commands,
+// REFERENCE / LEADER_STATE in) and the control loop on its own thread, scheduled on
+// absolute deadlines. The two meet only in lock-free boxes; the control thread's one
+// system call besides sleeping is a non-blocking sendto of its STATE reports.
+#pragma once
+
+#include <atomic>
+#include <boost/asio/io_context.hpp>
+#include <boost/asio/ip/udp.hpp>
+#include <boost/asio/steady_timer.hpp>
+#include <memory>
+#include <string>
+#include <thread>
+
+#include "protocol/messages.h"
+#include "robot_client/clock_sync.h"
+#include "robot_client/drive.h"
+#include "robot_client/input.h"
+#include "robot_client/lockfree.h"
+#include "robot_client/robot_agent.h"
+
+namespace testbed::robot {
+
+struct DaemonConfig {
+  std::string name;                              // the agent id it plays
+  boost::asio::ip::udp::endpoint server;         // the command server
+  protocol::PlantKind plant = protocol::PlantKind::kSim;
+  AgentDefaults defaults;
+  bool verbose = true;                           // one line per lifecycle event on stderr
+};
+
+// Counters, readable from any thread.
+struct DaemonCounters {
+  std::atomic<std::uint64_t> datagrams_in{0}, rejected{0}, stale{0}, reports_dropped{0};
+};
+
+class RobotDaemon {
+ public:
+  RobotDaemon(boost::asio::io_context& io, DaemonConfig config, std::unique_ptr<Drive> drive);
+  ~RobotDaemon();
+  void start();  // begins HELLO and the control loop
+  void stop();   // zero torque, joins the control thread, closes the socket
+
+  const DaemonCounters& counters() const { return counters_; }
+  bool welcomed() const { return robot_id_.load() != 0; }
+
+ private:
+  void send_hello();
+  void send_ping();
+  void arm_timer();
+  void receive();
+  void on_datagram(std::size_t n);
+  template <class M>
+  void send(const M& msg);
+  void control_loop();
+  void log(const std::string& line) const;
+
+  boost::asio::io_context& io_;
+  DaemonConfig cfg_;
+  std::unique_ptr<Drive> drive_;
+  boost::asio::ip::udp::socket socket_;
+  boost::asio::steady_timer timer_;
+  std::array<std::uint8_t, 2048> rx_{};
+  boost::asio::ip::udp::endpoint rx_from_;
+
+  // Shared between the threads (lock-free).
+  SeqlockBox<InputSample> input_;
+  SpscQueue<Command, 64> commands_;
+  std::atomic<std::uint32_t> seq_{0};
+  std::atomic<std::uint32_t> robot_id_{0};
+  std::atomic<std::int64_t> rtt_ns_{0}, offset_ns_{0};
+  std::atomic<bool> running_{false};
+  DaemonCounters counters_;
+
+  // Network thread only.
+  ClockSync clock_;
+  std::int64_t last_pong_ns_ = 0;
+  std::uint32_t ping_id_ = 0;
+  std::uint32_t last_command_seq_ = 0;
+  std::uint32_t last_input_seq_ = 0;
+  int ticks_ = 0;
+
+  std::thread control_;
+};
+
+}  // namespace testbed::robot

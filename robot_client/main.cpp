@@ -1,0 +1,153 @@
+// testbed-robot: the robot daemon. Runs the controller at a fixed rate against its
+// plant (the built-in simulator, or hardware) and reports its state to the server.
+#include <boost/asio/io_context.hpp>
+#include <boost/asio/ip/udp.hpp>
+#include <boost/asio/signal_set.hpp>
+#include <charconv>
+#include <cstdio>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "robot_client/daemon.h"
+#include "robot_client/sim_drive.h"
+#include "sim/scenario.h"
+
+namespace {
+
+namespace asio = boost::asio;
+using namespace testbed;
+
+constexpr const char* kUsage =
+    "usage: testbed-robot --name NAME --server HOST:PORT [--plant sim|hardware:...]\n"
+    "                     [--robot agent1|agent2|FILE.json] [--control-rate HZ] [--report-rate HZ]\n"
+    "       testbed-robot --fleet N --name-prefix P --server HOST:PORT [...]\n"
+    "  Runs one robot daemon (or N simulated ones named P1..PN) against the command server.\n"
+    "  Defaults: --plant sim --robot agent1 --control-rate 100 --report-rate 50.\n"
+    "  Exit codes: 0 stopped by SIGINT/SIGTERM, 1 runtime failure, 2 bad usage.\n";
+
+struct Options {
+  std::string name, prefix, server, plant = "sim", robot = "agent1";
+  int control_rate = 100, report_rate = 50, fleet = 0;
+  bool quiet = false;
+};
+
+struct UsageError : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+int to_int(const std::string& flag, const std::string& v, int lo, int hi) {
+  int out = 0;
+  const auto r = std::from_chars(v.data(), v.data() + v.size(), out);
+  if (r.ec != std::errc() || r.ptr != v.data() + v.size() || out < lo || out > hi)
+    throw UsageError(flag + ": expected a whole number in " + std::to_string(lo) + ".." +
+                     std::to_string(hi) + " (got '" + v + "')");
+  return out;
+}
+
+Options parse(int argc, char** argv) {
+  Options o;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    auto value = [&]() -> std::string {
+      if (i + 1 >= argc) throw UsageError(a + " needs a value");
+      return argv[++i];
+    };
+    if (a == "--name") o.name = value();
+    else if (a == "--server") o.server = value();
+    else if (a == "--plant") o.plant = value();
+    else if (a == "--robot") o.robot = value();
+    else if (a == "--control-rate") o.control_rate = to_int(a, value(), 1, 10000);
+    else if (a == "--report-rate") o.report_rate = to_int(a, value(), 1, 1000);
+    else if (a == "--fleet") o.fleet = to_int(a, value(), 1, 1000);
+    else if (a == "--name-prefix") o.prefix = value();
+    else if (a == "--quiet") o.quiet = true;
+    else if (a == "-h" || a == "--help") throw UsageError("");
+    else throw UsageError("unknown option '" + a + "'");
+  }
+  if (o.server.empty()) throw UsageError("--server HOST:PORT is required");
+  if (o.fleet == 0 && o.name.empty()) throw UsageError("--name NAME is required (or --fleet N --name-prefix P)");
+  if (o.fleet > 0 && o.prefix.empty()) throw UsageError("--fleet needs --name-prefix");
+  if (o.fleet > 0 && o.plant != "sim") throw UsageError("--fleet runs simulated robots only");
+  if (o.report_rate > o.control_rate) throw UsageError("--report-rate cannot exceed --control-rate");
+  return o;
+}
+
+asio::ip::udp::endpoint resolve(asio::io_context& io, const std::string& hostport) {
+  const auto colon = hostport.rfind(':');
+  if (colon == std::string::npos) throw UsageError("--server: expected HOST:PORT (got '" + hostport + "')");
+  const int port = to_int("--server port", hostport.substr(colon + 1), 1, 65535);
+  asio::ip::udp::resolver res(io);
+  boost::system::error_code ec;
+  auto results = res.resolve(asio::ip::udp::v4(), hostport.substr(0, colon), std::to_string(port), ec);
+  if (ec || results.empty()) throw UsageError("--server: cannot resolve '" + hostport.substr(0, colon) + "'");
+  return *results.begin();
+}
+
+control::RobotParams robot_params(const std::string& robot) {
+  if (auto p = control::builtin_robot(robot)) return *p;
+  if (robot.ends_with(".json")) return sim::load_robot_file(robot);
+  throw UsageError("--robot: expected agent1, agent2 or a FILE.json (got '" + robot + "')");
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  Options o;
+  asio::io_context io;
+  asio::ip::udp::endpoint server;
+  control::RobotParams params;
+  try {
+    o = parse(argc, argv);
+    server = resolve(io, o.server);
+    params = robot_params(o.robot);
+    if (o.plant != "sim") {
+      if (o.plant.starts_with("hardware:"))
+        throw UsageError("--plant " + o.plant + ": no hardware drive is built into this version yet; use --plant sim");
+      throw UsageError("--plant: expected sim or hardware:... (got '" + o.plant + "')");
+    }
+  } catch (const UsageError& e) {
+    if (*e.what()) std::fprintf(stderr, "testbed-robot: %s\n", e.what());
+    std::fputs(kUsage, *e.what() ? stderr : stdout);
+    return *e.what() ? 2 : 0;
+  } catch (const sim::ScenarioError& e) {
+    std::fprintf(stderr, "testbed-robot: %s\n", e.what());
+    return 2;
+  }
+
+  std::vector<std::string> names;
+  if (o.fleet == 0) names.push_back(o.name);
+  for (int i = 1; i <= o.fleet; ++i) names.push_back(o.prefix + std::to_string(i));
+
+  std::vector<std::unique_ptr<robot::RobotDaemon>> daemons;
+  try {
+    for (const std::string& n : names) {
+      if (n.size() > protocol::kNameMax) throw UsageError("name '" + n + "' is longer than 32 characters");
+      robot::DaemonConfig cfg;
+      cfg.name = n;
+      cfg.server = server;
+      cfg.defaults = {params, o.control_rate, o.report_rate};
+      cfg.verbose = !o.quiet && o.fleet <= 8;
+      auto drive = std::make_unique<robot::SimDrive>(robot::SimSetup{params, {}, std::nullopt});
+      daemons.push_back(std::make_unique<robot::RobotDaemon>(io, cfg, std::move(drive)));
+    }
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "testbed-robot: %s\n", e.what());
+    return 1;
+  }
+  for (auto& d : daemons) d->start();
+  if (!o.quiet)
+    std::fprintf(stderr, "testbed-robot: %zu robot%s (%s) -> %s\n", daemons.size(),
+                 daemons.size() == 1 ? "" : "s", names.size() == 1 ? names[0].c_str() : (o.prefix + "1..").c_str(),
+                 o.server.c_str());
+
+  asio::signal_set signals(io, SIGINT, SIGTERM);
+  signals.async_wait([&](const boost::system::error_code&, int) {
+    for (auto& d : daemons) d->stop();
+    io.stop();
+  });
+  io.run();
+  for (auto& d : daemons) d->stop();
+  return 0;
+}

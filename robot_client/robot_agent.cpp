@@ -1,0 +1,211 @@
+#include "robot_client/robot_agent.h"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+namespace testbed::robot {
+
+using protocol::Mode;
+using protocol::StopReason;
+
+namespace {
+
+control::RobotParams from_wire(const protocol::WireRobotParams& w) {
+  control::RobotParams p{w.m, w.J, w.eta, w.gamma, w.l, w.r, std::nullopt};
+  if (w.max_torque > 0) p.max_torque = w.max_torque;
+  return p;
+}
+
+control::WheelTorques clamp(const control::RobotParams& p, control::WheelTorques t) {
+  if (!p.max_torque) return t;
+  const double m = *p.max_torque;
+  return {std::clamp(t.right, -m, m), std::clamp(t.left, -m, m)};
+}
+
+}  // namespace
+
+RobotAgent::RobotAgent(const AgentDefaults& defaults, Drive& drive)
+    : defaults_(defaults),
+      drive_(drive),
+      params_(defaults.params),
+      estimate_({}, defaults.params.l),
+      rate_(defaults.control_rate),
+      report_rate_(defaults.report_rate) {}
+
+bool RobotAgent::handle(const Command& c) {
+  switch (c.kind) {
+    case CommandKind::kAssign: {
+      const protocol::Assign& a = c.assign;
+      if (a.experiment == experiment_ && mode_ != Mode::kIdle) return true;  // a resend
+      if (a.ly_comp > 2) return false;
+      control::FollowerConfig f;
+      f.lx_off = a.lx_off, f.ly_off = a.ly_off;
+      f.ly_comp = static_cast<control::LyCompMode>(a.ly_comp);
+      f.ly_derivatives = a.ly_derivatives != 0;
+      f.gains = {a.Ke, a.Kz, a.L};
+      control::RobotParams p = params_;
+      try {
+        f.validate();
+        if (a.has_sim && drive_.simulated()) p = from_wire(a.sim_params);
+        p.validate();
+      } catch (const std::invalid_argument&) {
+        return false;
+      }
+      if (a.control_rate == 0 || a.report_rate == 0) return false;
+      if (a.has_sim && drive_.simulated()) {
+        SimSetup setup{p, {a.start_x, a.start_y, a.start_theta}, std::nullopt};
+        if (a.has_odometry) {
+          sim::OdometrySpec o;
+          o.encoder = {static_cast<int>(a.ticks_per_rev), a.zeta, a.noise, a.seed};
+          o.fix_every = static_cast<int>(a.fix_every);
+          setup.odometry = o;
+        }
+        drive_.configure_simulation(setup);
+        estimate_ = control::OdometryEstimator(setup.start, p.l);
+      } else {
+        estimate_ = control::OdometryEstimator(estimate_.pose(), p.l);
+      }
+      params_ = p;
+      follower_ = f;
+      experiment_ = a.experiment;
+      leader_is_robot_ = a.leader_is_robot != 0;
+      leader_id_ = a.leader_id;
+      rate_ = a.control_rate;
+      report_rate_ = a.report_rate;
+      hold_timeout_ = a.hold_timeout;
+      stop_timeout_ = a.stop_timeout;
+      mode_ = Mode::kAssigned;
+      stop_reason_ = StopReason::kNone;
+      started_ = false;
+      k_ = 0;
+      return true;
+    }
+    case CommandKind::kStart:
+      if (started_ && c.start.experiment == experiment_) return true;  // a resend
+      if (mode_ == Mode::kEstopped || c.start.experiment != experiment_ || experiment_ == 0)
+        return false;
+      if (c.start.time_scale != 1.0 && !drive_.simulated()) return false;
+      time_scale_ = c.start.time_scale;
+      start_ns_ = c.start.start_time_ns - offset_ns_;
+      started_ = true;
+      k_ = 0;
+      mode_ = Mode::kRunning;
+      stop_reason_ = StopReason::kNone;
+      return true;
+    case CommandKind::kStop:
+      if (mode_ != Mode::kEstopped) {
+        mode_ = started_ ? Mode::kStopped : Mode::kIdle;
+        stop_reason_ = StopReason::kCommand;
+      }
+      started_ = false;
+      return true;
+    case CommandKind::kEstop:
+      mode_ = Mode::kEstopped;
+      stop_reason_ = StopReason::kEstop;
+      started_ = false;
+      return true;
+  }
+  return false;
+}
+
+bool RobotAgent::usable(const InputSample& in) const {
+  if (in.experiment != experiment_ || experiment_ == 0) return false;
+  if (leader_is_robot_) return in.kind == InputKind::kLeader && in.leader.leader_id == leader_id_;
+  return in.kind == InputKind::kReference;
+}
+
+void RobotAgent::update_mode(const InputSample& in) {
+  if (mode_ != Mode::kRunning && mode_ != Mode::kHolding &&
+      !(mode_ == Mode::kStopped && stop_reason_ == StopReason::kTimeout))
+    return;
+  const bool have = usable(in);
+  // Age of the newest input in experiment time (of START, before the first one): the
+  // daemon's own tick clock against the input's time stamp, so a stall of this process
+  // does not age its data, while a silent server or leader does.
+  const double age = have ? time() - in.t() : time();
+  if (have && age <= hold_timeout_) {
+    mode_ = Mode::kRunning;
+    stop_reason_ = StopReason::kNone;
+  } else if (age <= stop_timeout_ && mode_ != Mode::kStopped) {
+    mode_ = have ? Mode::kHolding : Mode::kRunning;
+  } else if (age > stop_timeout_) {
+    mode_ = Mode::kStopped;
+    stop_reason_ = StopReason::kTimeout;
+  }
+}
+
+control::BodyInputs RobotAgent::controlled_stop(const control::RobotState& s) const {
+  // m v̇ = −η v + u1 with u1 = η v − m v / τ gives v̇ = −v / τ (and likewise for ω).
+  return {params_.eta * s.v - params_.m * s.v / kStopTimeConstant,
+          params_.gamma * s.omega - params_.J * s.omega / kStopTimeConstant};
+}
+
+TickOutput RobotAgent::tick(const InputSample& in) {
+  const double dt = 1.0 / rate_;
+  const DriveReading r = drive_.read(dt);
+  estimate_.update(r.wheels);
+  if (r.fix) estimate_.fix(*r.fix);
+  const control::Pose2& est = estimate_.pose();
+  const control::RobotState s{est.x, est.y, est.theta, r.v, r.omega};
+
+  update_mode(in);
+  control::BodyInputs u{};
+  last_out_ = {};
+  const bool have = usable(in);
+  if (r.fault) {
+    u = {};
+  } else if ((mode_ == Mode::kRunning || mode_ == Mode::kHolding) && have) {
+    last_out_ = control::compute_control(params_, follower_, s, extrapolate(in, time()));
+    u = last_out_.u;
+    used_seq_ = in.seq, used_arrival_ns_ = in.arrival_ns, used_t_ = in.t();
+  } else if (mode_ == Mode::kStopped) {
+    u = controlled_stop(s);
+  }
+  TickOutput out;
+  out.tau = clamp(params_, control::to_torques(params_, u));
+  const control::BodyInputs applied = control::to_inputs(params_, out.tau);
+  last_out_.u = applied;
+  last_out_.tau = out.tau;
+
+  const bool active = started_ || mode_ == Mode::kStopped;
+  const long every = active ? std::max(1, rate_ / std::max(1, report_rate_)) : std::max(1, rate_ / 5);
+  if (++since_report_ >= every) {
+    since_report_ = 0;
+    out.report_due = true;
+    fill_state(out.state, s, r, in);
+    exec_max_us_ = 0;
+  }
+  ++k_;
+  return out;
+}
+
+void RobotAgent::fill_state(protocol::State& st, const control::RobotState& s,
+                            const DriveReading& r, const InputSample& in) const {
+  st.experiment = experiment_;
+  st.t = time();
+  st.mode = mode_;
+  st.stop_reason = stop_reason_;
+  st.x = s.x, st.y = s.y, st.theta = s.theta;
+  if (r.true_pose) {
+    st.has_true_pose = 1;
+    st.true_x = r.true_pose->x, st.true_y = r.true_pose->y, st.true_theta = r.true_pose->theta;
+  }
+  st.v = s.v, st.omega = s.omega;
+  st.v_dot = control::linear_acceleration(params_, s.v, last_out_.u.u1);
+  st.omega_dot = control::angular_acceleration(params_, s.omega, last_out_.u.u2);
+  st.ex = last_out_.e.x(), st.ey = last_out_.e.y();
+  st.u1 = last_out_.u.u1, st.u2 = last_out_.u.u2;
+  st.tau_r = last_out_.tau.right, st.tau_l = last_out_.tau.left;
+  st.input_seq = used_seq_;
+  st.input_arrival_ns = used_arrival_ns_;
+  st.input_age = used_seq_ ? time() - used_t_ : 0;
+  (void)in;
+  st.overruns = overruns_;
+  st.ticks = static_cast<std::uint32_t>(k_);
+  st.exec_time_max_us = exec_max_us_;
+  st.rtt_ns = rtt_ns_;
+  st.clock_offset_ns = offset_ns_;
+}
+
+}  // namespace testbed::robot

@@ -1,0 +1,27 @@
+// The built-in simulated plant behind the Drive interface: sim::SimulatedRobot integrated
+// in experiment time, with its encoder model and absolute-fix schedule.
+#pragma once
+
+#include <memory>
+
+#include "robot_client/drive.h"
+#include "sim/simulated_robot.h"
+
+namespace testbed::robot {
+
+class SimDrive final : public Drive {
+ public:
+  explicit SimDrive(const SimSetup& setup);
+  void apply(const control::WheelTorques& tau) override;
+  DriveReading read(double dt) override;
+  bool configure_simulation(const SimSetup& setup) override;
+  bool simulated() const override { return true; }
+
+  const control::RobotState& true_state() const { return robot_->state(); }
+
+ private:
+  std::unique_ptr<sim::SimulatedRobot> robot_;
+  control::BodyInputs u_;
+};
+
+}  // namespace testbed::robot

@@ -1,0 +1,454 @@
+#include "server/hub.h"
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+
+#include "control/controller.h"
+#include "protocol/clock.h"
+
+namespace testbed::server {
+
+namespace asio = boost::asio;
+using asio::ip::udp;
+using nlohmann::json;
+using protocol::monotonic_ns;
+
+namespace {
+
+constexpr auto kHousekeeping = std::chrono::milliseconds(50);
+constexpr std::int64_t kResendNs = 100'000'000;  // resend an un-ACKed command after 100 ms
+constexpr int kMaxTries = 30;
+constexpr std::int64_t kStartLeadNs = 100'000'000;  // START names a t = 0 this far ahead
+
+protocol::WireRobotParams to_wire(const control::RobotParams& p) {
+  return {p.m, p.J, p.eta, p.gamma, p.l, p.r, p.max_torque.value_or(0.0)};
+}
+
+ApiReply error(int status, const std::string& message) { return {status, {{"error", message}}}; }
+
+}  // namespace
+
+Hub::Hub(asio::io_context& io, HubConfig config)
+    : io_(io),
+      cfg_(std::move(config)),
+      registry_(cfg_.max_robots),
+      udp_(io, cfg_.udp,
+           [this](const udp::endpoint& from, std::span<const std::uint8_t> d, std::int64_t now) {
+             on_datagram(from, d, now);
+           }),
+      house_timer_(io),
+      stream_timer_(io) {}
+
+void Hub::start() {
+  udp_.start();
+  housekeeping();
+}
+
+void Hub::event(const Experiment* e, const std::string& agent, const std::string& kind,
+                const json& detail) {
+  if (!cfg_.verbose) return;
+  std::string line = "testbed-server: ";
+  if (e) line += "experiment " + std::to_string(e->id()) + ": ";
+  if (!agent.empty()) line += agent + " ";
+  line += kind;
+  if (!detail.is_null()) line += " " + detail.dump();
+  std::fprintf(stderr, "%s\n", line.c_str());
+}
+
+// ---------------------------------------------------------------- datagrams
+
+void Hub::on_datagram(const udp::endpoint& from, std::span<const std::uint8_t> d, std::int64_t now) {
+  const protocol::Decoded m = protocol::decode(d);
+  if (!m.ok()) return ++rejected_, void();
+  if (const auto* h = std::get_if<protocol::Hello>(&m.message))
+    return on_hello(*h, from, now, m.header.seq);
+  RobotLink* link = registry_.by_id(m.header.sender);
+  if (!link || link->endpoint != from) return ++rejected_, void();  // unknown: it must HELLO
+  if (!link->connected) {
+    link->connected = true;
+    event(active(), link->name, "recovered");
+  }
+  link->last_seen_ns = now;
+  link->account(m.header.seq);
+  if (const auto* s = std::get_if<protocol::State>(&m.message)) return on_state(*link, m.header.seq, *s);
+  if (const auto* a = std::get_if<protocol::Ack>(&m.message)) return on_ack(*link, *a);
+  if (const auto* p = std::get_if<protocol::Ping>(&m.message))
+    udp_.send(from, protocol::Pong{p->ping_id, m.header.send_time_ns, now});
+}
+
+void Hub::on_hello(const protocol::Hello& h, const udp::endpoint& from, std::int64_t now,
+                   std::uint32_t seq) {
+  RobotLink* link = nullptr;
+  const auto r = registry_.hello(h, from, now, link);
+  if (r == RobotRegistry::HelloResult::kNameInUse || r == RobotRegistry::HelloResult::kFull) {
+    udp_.send(from, protocol::Welcome{0, r == RobotRegistry::HelloResult::kFull
+                                             ? protocol::WelcomeStatus::kFull
+                                             : protocol::WelcomeStatus::kNameInUse});
+    return;
+  }
+  const bool fresh = link->received == 0;  // a new daemon process (or a new link)
+  link->last_seen_ns = now;
+  link->account(seq);
+  udp_.send(from, protocol::Welcome{link->id, protocol::WelcomeStatus::kOk});
+  if (!fresh) return;  // a repeated HELLO
+  event(active(), link->name, r == RobotRegistry::HelloResult::kNew ? "joined" : "rejoined",
+        {{"plant", protocol::to_string(link->plant)},
+         {"endpoint", from.address().to_string() + ":" + std::to_string(from.port())}});
+  // A daemon that comes back has lost its assignment: assign it again.
+  if (Experiment* e = active())
+    for (auto& a : e->agents())
+      if (a.robot_id == link->id) a.assigned = false, a.assign_seq = 0;
+  std::erase_if(pending_, [&](const Pending& p) { return p.robot_id == link->id; });
+}
+
+void Hub::on_state(RobotLink& link, std::uint32_t seq, const protocol::State& s) {
+  link.state = s;
+  link.state_seq = seq;
+  ++link.states;
+  link.rtt_ns = s.rtt_ns;
+  link.clock_offset_ns = s.clock_offset_ns;
+  Experiment* e = running();
+  if (!e || s.experiment != static_cast<std::uint32_t>(e->id())) return;
+  const ExperimentAgent* me = e->agent_of_robot(link.id);
+  if (!me) return;
+  // Relay to every follower of this robot, the moment its STATE arrives.
+  const protocol::LeaderState ls{static_cast<std::uint32_t>(e->id()), link.id, seq, s.t, s.x, s.y,
+                                 s.theta, s.v, s.omega, s.v_dot, s.omega_dot};
+  const auto& specs = e->scenario().agents;
+  for (std::size_t i = 0; i < specs.size(); ++i) {
+    if (specs[i].leader != me->id) continue;
+    if (const RobotLink* f = registry_.by_id(e->agents()[i].robot_id)) udp_.send(f->endpoint, ls);
+  }
+}
+
+void Hub::on_ack(RobotLink& link, const protocol::Ack& a) {
+  for (auto it = pending_.begin(); it != pending_.end(); ++it) {
+    if (it->robot_id == link.id && it->type == a.acked_type && a.acked_seq >= it->first_seq) {
+      auto done = std::move(it->done);
+      pending_.erase(it);
+      if (done) done(a.status == protocol::AckStatus::kOk ? Outcome::kOk : Outcome::kRefused);
+      return;
+    }
+  }
+}
+
+void Hub::send_reliable(std::uint32_t robot_id, const protocol::Message& msg,
+                        std::function<void(Outcome)> done) {
+  const RobotLink* link = registry_.by_id(robot_id);
+  if (!link) {
+    if (done) done(Outcome::kNoAnswer);
+    return;
+  }
+  Pending p;
+  p.robot_id = robot_id;
+  p.msg = msg;
+  p.type = std::visit([](const auto& m) { return std::decay_t<decltype(m)>::kType; }, msg);
+  std::erase_if(pending_, [&](const Pending& q) { return q.robot_id == robot_id && q.type == p.type; });
+  p.first_seq = udp_.send(link->endpoint, msg);
+  p.next_ns = monotonic_ns() + kResendNs;
+  p.tries = 1;
+  p.done = std::move(done);
+  pending_.push_back(std::move(p));
+}
+
+// ---------------------------------------------------------------- housekeeping
+
+void Hub::housekeeping() {
+  const std::int64_t now = monotonic_ns();
+  for (RobotLink* l : registry_.sweep(now)) event(active(), l->name, "lost");
+  std::vector<Pending> failed;
+  for (auto it = pending_.begin(); it != pending_.end();) {
+    const RobotLink* link = registry_.by_id(it->robot_id);
+    if (it->next_ns <= now && link) {
+      if (it->tries >= kMaxTries) {
+        failed.push_back(std::move(*it));
+        it = pending_.erase(it);
+        continue;
+      }
+      udp_.send(link->endpoint, it->msg);
+      ++it->tries;
+      it->next_ns = now + kResendNs;
+    }
+    ++it;
+  }
+  for (auto& f : failed)
+    if (f.done) f.done(Outcome::kNoAnswer);
+  if (Experiment* e = active()) {
+    bind_and_assign(*e);
+    if (e->status() == ExperimentStatus::kCreated && e->auto_start() && e->all_assigned()) {
+      const ApiReply r = start_experiment(e->id());
+      if (r.status != 200) event(e, "", "cannot start", r.body);
+    }
+  }
+  house_timer_.expires_after(kHousekeeping);
+  house_timer_.async_wait([this](const boost::system::error_code& ec) {
+    if (!ec) housekeeping();
+  });
+}
+
+protocol::Assign Hub::make_assign(const Experiment& e, std::size_t i) const {
+  const sim::AgentSpec& a = e.scenario().agents[i];
+  const sim::Scenario& sc = e.scenario();
+  protocol::Assign m;
+  m.experiment = static_cast<std::uint32_t>(e.id());
+  m.agent.assign(a.id);
+  if (!a.follows_reference()) {
+    m.leader_is_robot = 1;
+    const int li = sc.agent_index(a.leader);
+    m.leader_id = e.agents()[static_cast<std::size_t>(li)].robot_id;
+  }
+  m.leader_name.assign(a.leader);
+  m.lx_off = a.follower.lx_off, m.ly_off = a.follower.ly_off;
+  m.ly_comp = static_cast<std::uint8_t>(a.follower.ly_comp);
+  m.ly_derivatives = a.follower.ly_derivatives;
+  m.Ke = a.follower.gains.Ke, m.Kz = a.follower.gains.Kz, m.L = a.follower.gains.L;
+  m.control_rate = static_cast<std::uint16_t>(sc.control_rate);
+  m.report_rate = static_cast<std::uint16_t>(std::min(sc.control_rate, std::max(sc.log_rate, 50)));
+  m.hold_timeout = sc.hold_timeout, m.stop_timeout = sc.stop_timeout;
+  m.has_sim = 1;  // a hardware daemon ignores these and keeps its own robot and pose
+  m.sim_params = to_wire(a.params);
+  m.start_x = a.start.x, m.start_y = a.start.y, m.start_theta = a.start.theta;
+  if (a.odometry) {
+    m.has_odometry = 1;
+    m.ticks_per_rev = static_cast<std::uint32_t>(a.odometry->encoder.ticks_per_rev);
+    m.zeta = a.odometry->encoder.zeta, m.noise = a.odometry->encoder.noise;
+    m.seed = a.odometry->encoder.seed;
+    m.fix_every = static_cast<std::uint32_t>(a.odometry->fix_every);
+  }
+  return m;
+}
+
+void Hub::bind_and_assign(Experiment& e) {
+  auto& agents = e.agents();
+  for (auto& a : agents) {
+    const RobotLink* l = registry_.by_name(a.id);
+    if (l && l->connected && a.robot_id != l->id) a.robot_id = l->id, a.assigned = false;
+  }
+  const auto& specs = e.scenario().agents;
+  for (std::size_t i = 0; i < agents.size(); ++i) {
+    ExperimentAgent& a = agents[i];
+    if (a.robot_id == 0 || a.assigned || a.refused || a.assign_seq != 0) continue;
+    if (!specs[i].follows_reference() &&
+        agents[static_cast<std::size_t>(e.scenario().agent_index(specs[i].leader))].robot_id == 0)
+      continue;  // its leader's daemon is not here yet
+    a.assign_seq = 1;
+    const int id = e.id();
+    const std::string agent_id = a.id;
+    send_reliable(a.robot_id, make_assign(e, i), [this, id, agent_id](Outcome o) {
+      Experiment* ex = find(id);
+      if (!ex) return;
+      ExperimentAgent* ag = ex->agent(agent_id);
+      if (!ag) return;
+      const bool ok = o == Outcome::kOk;
+      ag->assign_seq = 0;
+      ag->assigned = ok;
+      ag->refused = o == Outcome::kRefused;
+      if (o != Outcome::kNoAnswer) event(ex, agent_id, ok ? "assigned" : "refused its assignment");
+      // A daemon that rejoins a running experiment starts again at once.
+      if (ok && ex->status() == ExperimentStatus::kRunning)
+        send_reliable(ag->robot_id, protocol::Start{static_cast<std::uint32_t>(id), ex->start_ns(),
+                                                    ex->time_scale()});
+    });
+  }
+}
+
+// ---------------------------------------------------------------- lifecycle
+
+Experiment* Hub::find(int id) {
+  auto it = experiments_.find(id);
+  return it == experiments_.end() ? nullptr : it->second.get();
+}
+const Experiment* Hub::find(int id) const {
+  auto it = experiments_.find(id);
+  return it == experiments_.end() ? nullptr : it->second.get();
+}
+Experiment* Hub::running() {
+  Experiment* e = find(active_id_);
+  return e && e->status() == ExperimentStatus::kRunning ? e : nullptr;
+}
+Experiment* Hub::active() {
+  Experiment* e = find(active_id_);
+  return e && !e->finished() ? e : nullptr;
+}
+
+void Hub::begin(Experiment& e, std::int64_t now) {
+  const std::int64_t t0 = now + kStartLeadNs;
+  e.mark_started(t0);
+  for (const auto& a : e.agents())
+    send_reliable(a.robot_id, protocol::Start{static_cast<std::uint32_t>(e.id()), t0, e.time_scale()});
+  event(&e, "", "started", {{"time_scale", e.time_scale()}, {"duration", e.scenario().duration}});
+  stream_timer_.expires_at(asio::steady_timer::time_point(std::chrono::nanoseconds(t0)));
+  const int id = e.id();
+  stream_timer_.async_wait([this, id](const boost::system::error_code& ec) {
+    if (!ec) stream(id);
+  });
+}
+
+void Hub::stream(int id) {
+  Experiment* e = find(id);
+  if (!e || e->status() != ExperimentStatus::kRunning) return;
+  const std::int64_t now = monotonic_ns();
+  const double t = e->time_at(now);
+  if (t >= e->scenario().duration) return end(*e, ExperimentStatus::kFinished, "duration");
+  const control::ReferenceSample r = e->reference().sample(t);
+  const control::LeaderInfo li = control::leader_from_reference(r);
+  const protocol::Reference ref{static_cast<std::uint32_t>(id), t,
+                                {r.p.x(), r.p.y()}, {r.dp.x(), r.dp.y()}, {r.ddp.x(), r.ddp.y()},
+                                {r.d3p.x(), r.d3p.y()}, li.vd, li.omegad, li.vd_dot,
+                                li.omegad_dot, li.vd_ddot, li.omegad_ddot};
+  const auto& specs = e->scenario().agents;
+  for (std::size_t i = 0; i < specs.size(); ++i) {
+    if (!specs[i].follows_reference()) continue;
+    if (const RobotLink* l = registry_.by_id(e->agents()[i].robot_id)) udp_.send(l->endpoint, ref);
+  }
+  // Absolute deadlines: the stream does not drift with the handler's own latency.
+  const double period_ns = 1e9 / (e->scenario().stream_rate * e->time_scale());
+  const auto k = static_cast<std::int64_t>(std::floor((now - e->start_ns()) / period_ns)) + 1;
+  stream_timer_.expires_at(asio::steady_timer::time_point(
+      std::chrono::nanoseconds(e->start_ns() + static_cast<std::int64_t>(k * period_ns))));
+  stream_timer_.async_wait([this, id](const boost::system::error_code& ec) {
+    if (!ec) stream(id);
+  });
+}
+
+void Hub::end(Experiment& e, ExperimentStatus status, const std::string& reason) {
+  if (e.finished()) return;
+  const bool was_running = e.status() == ExperimentStatus::kRunning;
+  e.mark_ended(status, reason, monotonic_ns());
+  if (was_running) stream_timer_.cancel();
+  for (const auto& a : e.agents())
+    if (a.robot_id && reason != "estop") send_reliable(a.robot_id, protocol::Stop{static_cast<std::uint32_t>(e.id())});
+  event(&e, "", to_string(status), {{"reason", reason}, {"t", e.time_at(0)}});
+}
+
+void Hub::shutdown(std::function<void()> done) {
+  for (auto& [id, e] : experiments_)
+    if (!e->finished()) end(*e, ExperimentStatus::kStopped, "server shutdown");
+  shutdown_done_ = std::move(done);
+  shutdown_deadline_ns_ = monotonic_ns() + 1'000'000'000;
+  poll_shutdown();
+}
+
+// Waits (briefly) for the STOPs to be ACKed; never longer than about a second.
+void Hub::poll_shutdown() {
+  if (pending_.empty() || monotonic_ns() > shutdown_deadline_ns_) {
+    house_timer_.cancel();
+    stream_timer_.cancel();
+    udp_.close();
+    if (auto done = std::move(shutdown_done_)) done();
+    return;
+  }
+  stream_timer_.expires_after(std::chrono::milliseconds(10));
+  stream_timer_.async_wait([this](const boost::system::error_code&) { poll_shutdown(); });
+}
+
+// ---------------------------------------------------------------- API
+
+ApiReply Hub::robots() const {
+  const std::int64_t now = monotonic_ns();
+  json list = json::array();
+  for (const RobotLink* l : registry_.all()) list.push_back(to_json(*l, now));
+  return {200, list};
+}
+
+ApiReply Hub::create_experiment(const std::string& text, bool auto_start) {
+  try {
+    return create_experiment(sim::parse_scenario_text(text, "scenario"), auto_start);
+  } catch (const sim::ScenarioError& e) {
+    return {400, {{"error", e.what()}, {"path", e.path()}, {"detail", e.detail()}}};
+  }
+}
+
+ApiReply Hub::create_experiment(sim::Scenario sc, bool auto_start) {
+  if (Experiment* r = running())
+    return error(409, "experiment " + std::to_string(r->id()) + " is running; stop it first");
+  const int id = next_id_++;
+  auto e = std::make_unique<Experiment>(id, std::move(sc), cfg_.time_scale, auto_start);
+  event(e.get(), "", "created", {{"name", e->scenario().name}, {"agents", e->agents().size()}});
+  experiments_[id] = std::move(e);
+  active_id_ = id;
+  bind_and_assign(*find(id));
+  return {201, {{"id", id}}};
+}
+
+ApiReply Hub::start_experiment(int id) {
+  Experiment* e = find(id);
+  if (!e) return error(404, "no experiment " + std::to_string(id));
+  if (e->status() == ExperimentStatus::kRunning) return {200, e->to_json(monotonic_ns())};
+  if (e->finished())
+    return error(409, "experiment " + std::to_string(id) + " is " + to_string(e->status()) +
+                          "; create a new one to run it again");
+  if (Experiment* r = running(); r && r != e)
+    return error(409, "experiment " + std::to_string(r->id()) + " is running; stop it first");
+  if (active_id_ != id) {  // an older created experiment: take the daemons back
+    active_id_ = id;
+    for (auto& a : e->agents()) a.assigned = false, a.robot_id = 0;
+    bind_and_assign(*e);
+  }
+  if (!e->all_assigned()) {
+    std::string names;
+    for (const auto& w : e->waiting_for()) names += (names.empty() ? "" : ", ") + w;
+    return {409, {{"error", "waiting for robot daemons: " + names}, {"waiting_for", e->waiting_for()}}};
+  }
+  if (e->time_scale() != 1.0)
+    for (const auto& a : e->agents())
+      if (const RobotLink* l = registry_.by_id(a.robot_id); l && l->plant == protocol::PlantKind::kHardware)
+        return error(409, "time scale " + std::to_string(e->time_scale()) +
+                              " needs simulated plants, and " + a.id + " is hardware");
+  begin(*e, monotonic_ns());
+  return {200, e->to_json(monotonic_ns())};
+}
+
+ApiReply Hub::stop_experiment(int id) {
+  Experiment* e = find(id);
+  if (!e) return error(404, "no experiment " + std::to_string(id));
+  if (e->finished())
+    return error(409, "experiment " + std::to_string(id) + " is already " + to_string(e->status()));
+  end(*e, ExperimentStatus::kStopped, "request");
+  return {200, e->to_json(monotonic_ns())};
+}
+
+ApiReply Hub::estop() {
+  int n = 0;
+  for (RobotLink* l : registry_.all()) {
+    send_reliable(l->id, protocol::Estop{});
+    ++n;
+  }
+  if (Experiment* e = active()) end(*e, ExperimentStatus::kStopped, "estop");
+  event(nullptr, "", "E-STOP", {{"robots", n}});
+  return {200, {{"estop", true}, {"robots", n}}};
+}
+
+ApiReply Hub::experiment(int id) const {
+  const Experiment* e = find(id);
+  if (!e) return error(404, "no experiment " + std::to_string(id));
+  const std::int64_t now = monotonic_ns();
+  json j = e->to_json(now);
+  for (auto& a : j["agents"]) {
+    const RobotLink* l = registry_.by_id(a["robot_id"].get<std::uint32_t>());
+    a["link"] = l ? (l->connected ? "connected" : "lost") : "absent";
+    if (l && l->state && l->state->experiment == static_cast<std::uint32_t>(id)) {
+      a["error"] = std::hypot(l->state->ex, l->state->ey);
+      a["mode"] = protocol::to_string(l->state->mode);
+    } else {
+      a["error"] = nullptr;
+      a["mode"] = nullptr;
+    }
+  }
+  return {200, j};
+}
+
+ApiReply Hub::experiments() const {
+  json list = json::array();
+  const std::int64_t now = monotonic_ns();
+  for (auto it = experiments_.rbegin(); it != experiments_.rend(); ++it) {
+    json j = it->second->to_json(now);
+    j.erase("agents");
+    j["agents"] = it->second->agents().size();
+    list.push_back(j);
+  }
+  return {200, list};
+}
+
+}  // namespace testbed::server

@@ -1,0 +1,100 @@
+// The server's shared state (cf. Beast chat-multi's shared_state): the robot registry,
+// the experiments and their lifecycle, the reference stream and the leader relay.
+// Everything here runs on the one io_context thread; nothing blocks.
+#pragma once
+
+#include <boost/asio/io_context.hpp>
+#include <boost/asio/steady_timer.hpp>
+#include <functional>
+#include <map>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "server/experiment.h"
+#include "server/robot_registry.h"
+#include "server/udp_endpoint.h"
+
+namespace testbed::server {
+
+struct HubConfig {
+  boost::asio::ip::udp::endpoint udp;  // where daemons reach the server
+  double time_scale = 1;               // experiment seconds per wall second
+  std::size_t max_robots = 256;
+  bool verbose = true;                 // lifecycle lines on stderr
+};
+
+// An API answer: an HTTP status and a JSON body.
+struct ApiReply {
+  int status = 200;
+  nlohmann::json body;
+};
+
+class Hub {
+ public:
+  Hub(boost::asio::io_context& io, HubConfig config);
+  void start();
+  // Stops every running experiment (robots commanded to stop), waits briefly for their
+  // ACKs, then calls done.
+  void shutdown(std::function<void()> done);
+  std::uint16_t udp_port() const { return udp_.port(); }
+
+  ApiReply robots() const;
+  ApiReply create_experiment(const std::string& scenario_text, bool auto_start = false);
+  ApiReply create_experiment(sim::Scenario scenario, bool auto_start);
+  ApiReply start_experiment(int id);
+  ApiReply stop_experiment(int id);
+  ApiReply estop();
+  ApiReply experiment(int id) const;
+  ApiReply experiments() const;
+
+ private:
+  enum class Outcome { kOk, kRefused, kNoAnswer };
+  struct Pending {  // a command resent until its ACK
+    std::uint32_t robot_id = 0;
+    protocol::MsgType type{};
+    protocol::Message msg;
+    std::uint32_t first_seq = 0;
+    std::int64_t next_ns = 0;
+    int tries = 0;
+    std::function<void(Outcome)> done;
+  };
+
+  void on_datagram(const boost::asio::ip::udp::endpoint& from, std::span<const std::uint8_t> d,
+                   std::int64_t now);
+  void on_hello(const protocol::Hello& h, const boost::asio::ip::udp::endpoint& from, std::int64_t now,
+                std::uint32_t seq);
+  void on_state(RobotLink& link, std::uint32_t seq, const protocol::State& s);
+  void on_ack(RobotLink& link, const protocol::Ack& a);
+  void housekeeping();
+  void poll_shutdown();
+  void bind_and_assign(Experiment& e);
+  protocol::Assign make_assign(const Experiment& e, std::size_t agent_index) const;
+  void begin(Experiment& e, std::int64_t now);
+  void stream(int experiment_id);
+  void end(Experiment& e, ExperimentStatus status, const std::string& reason);
+  void send_reliable(std::uint32_t robot_id, const protocol::Message& msg,
+                     std::function<void(Outcome)> done = {});
+  Experiment* find(int id);
+  const Experiment* find(int id) const;
+  Experiment* running();
+  Experiment* active();  // the running experiment, or else the newest created one
+  void event(const Experiment* e, const std::string& agent, const std::string& kind,
+             const nlohmann::json& detail = {});
+
+  boost::asio::io_context& io_;
+  HubConfig cfg_;
+  RobotRegistry registry_;
+  UdpEndpoint udp_;
+  boost::asio::steady_timer house_timer_, stream_timer_;
+  std::map<int, std::unique_ptr<Experiment>> experiments_;
+  int next_id_ = 1;
+  int active_id_ = 0;
+  std::vector<Pending> pending_;
+  std::uint64_t rejected_ = 0;
+  std::function<void()> shutdown_done_;
+  std::int64_t shutdown_deadline_ns_ = 0;
+};
+
+}  // namespace testbed::server

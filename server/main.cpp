@@ -1,0 +1,133 @@
+// testbed-server: the command server. Streams references over UDP to robot daemons,
+// relays leaders' states to followers, runs experiments, serves the JSON API.
+#include <boost/asio/io_context.hpp>
+#include <boost/asio/signal_set.hpp>
+#include <charconv>
+#include <cstdio>
+#include <optional>
+#include <string>
+
+#include "server/api.h"
+#include "server/http_server.h"
+#include "server/hub.h"
+#include "sim/scenario.h"
+
+namespace {
+
+namespace asio = boost::asio;
+using namespace testbed;
+
+constexpr const char* kUsage =
+    "usage: testbed-server [--bind 127.0.0.1] [--udp-port 47800] [--http-port 8080]\n"
+    "                      [--time-scale S] [--run SCENARIO.json] [--quiet]\n"
+    "  Port 0 picks a free port; the ports taken are printed on stdout.\n"
+    "  --time-scale S runs experiments S times faster than wall time (simulated plants only).\n"
+    "  --run FILE creates the experiment and starts it once every daemon it names is connected.\n"
+    "  Exit codes: 0 stopped by SIGINT/SIGTERM, 1 runtime failure, 2 bad usage.\n";
+
+struct Options {
+  std::string bind = "127.0.0.1";
+  int udp_port = 47800, http_port = 8080;
+  double time_scale = 1;
+  std::string run;
+  bool quiet = false;
+};
+
+struct UsageError : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+int to_port(const std::string& flag, const std::string& v) {
+  int p = -1;
+  const auto r = std::from_chars(v.data(), v.data() + v.size(), p);
+  if (r.ec != std::errc() || r.ptr != v.data() + v.size() || p < 0 || p > 65535)
+    throw UsageError(flag + ": expected a port 0..65535 (got '" + v + "')");
+  return p;
+}
+
+Options parse(int argc, char** argv) {
+  Options o;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    auto value = [&]() -> std::string {
+      if (i + 1 >= argc) throw UsageError(a + " needs a value");
+      return argv[++i];
+    };
+    if (a == "--bind") o.bind = value();
+    else if (a == "--udp-port") o.udp_port = to_port(a, value());
+    else if (a == "--http-port") o.http_port = to_port(a, value());
+    else if (a == "--time-scale") {
+      const std::string v = value();
+      double s = 0;
+      const auto r = std::from_chars(v.data(), v.data() + v.size(), s);
+      if (r.ec != std::errc() || r.ptr != v.data() + v.size() || !(s > 0 && s <= 1000))
+        throw UsageError("--time-scale: expected a number in (0, 1000] (got '" + v + "')");
+      o.time_scale = s;
+    } else if (a == "--run") o.run = value();
+    else if (a == "--quiet") o.quiet = true;
+    else if (a == "-h" || a == "--help") throw UsageError("");
+    else throw UsageError("unknown option '" + a + "'");
+  }
+  boost::system::error_code ec;
+  const auto addr = asio::ip::make_address(o.bind, ec);
+  if (ec) throw UsageError("--bind: not an IP address: '" + o.bind + "'");
+  if (!addr.is_loopback())
+    throw UsageError("--bind " + o.bind + ": only loopback addresses are allowed in this version (no authentication yet)");
+  return o;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  Options o;
+  std::optional<sim::Scenario> run;
+  try {
+    o = parse(argc, argv);
+    if (!o.run.empty()) run = sim::load_scenario_file(o.run);
+  } catch (const UsageError& e) {
+    if (*e.what()) std::fprintf(stderr, "testbed-server: %s\n", e.what());
+    std::fputs(kUsage, *e.what() ? stderr : stdout);
+    return *e.what() ? 2 : 0;
+  } catch (const sim::ScenarioError& e) {
+    std::fprintf(stderr, "%s\n", e.what());
+    return 2;
+  }
+
+  asio::io_context io;
+  const auto addr = asio::ip::make_address(o.bind);
+  server::HubConfig hc;
+  hc.udp = {addr, static_cast<unsigned short>(o.udp_port)};
+  hc.time_scale = o.time_scale;
+  hc.verbose = !o.quiet;
+  std::optional<server::Hub> hub;
+  server::Router router;
+  std::optional<server::HttpServer> http;
+  try {
+    hub.emplace(io, hc);
+    server::add_api_routes(router, *hub);
+    http.emplace(io, asio::ip::tcp::endpoint(addr, static_cast<unsigned short>(o.http_port)), router);
+  } catch (const boost::system::system_error& e) {
+    std::fprintf(stderr, "testbed-server: cannot listen on %s: %s\n", o.bind.c_str(), e.what());
+    return 1;
+  }
+  hub->start();
+  http->start();
+  std::printf("testbed-server: UDP %s:%u, HTTP http://%s:%u/api/robots\n", o.bind.c_str(),
+              hub->udp_port(), o.bind.c_str(), http->port());
+  std::fflush(stdout);
+  if (run) {
+    const server::ApiReply r = hub->create_experiment(std::move(*run), true);
+    if (r.status >= 300) std::fprintf(stderr, "testbed-server: --run: %s\n", r.body.dump().c_str());
+  }
+
+  asio::signal_set signals(io, SIGINT, SIGTERM);
+  signals.async_wait([&](const boost::system::error_code& ec, int) {
+    if (ec) return;
+    hub->shutdown([&] {
+      http->stop();
+      io.stop();
+    });
+  });
+  io.run();
+  return 0;
+}

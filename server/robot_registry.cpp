@@ -1,0 +1,144 @@
+#include "server/robot_registry.h"
+
+#include <cmath>
+
+namespace testbed::server {
+
+double RobotLink::loss_percent() const {
+  if (received == 0) return 0;
+  const double expected = static_cast<double>(max_seq - first_seq) + 1;
+  return std::max(0.0, 100.0 * (1.0 - static_cast<double>(received) / expected));
+}
+
+bool RobotLink::account(std::uint32_t seq) {
+  if (received == 0 || seq + 1000 < first_seq) {  // first datagram, or a restarted sender
+    reset_sequence();
+    first_seq = max_seq = seq;
+    received = 1;
+    return true;
+  }
+  ++received;
+  if (seq > max_seq) {
+    gaps += seq - max_seq - 1;
+    max_seq = seq;
+    return true;
+  }
+  ++late;
+  return false;
+}
+
+void RobotLink::reset_sequence() {
+  first_seq = max_seq = 0;
+  received = gaps = late = 0;
+}
+
+RobotRegistry::HelloResult RobotRegistry::hello(const protocol::Hello& h,
+                                                const boost::asio::ip::udp::endpoint& from,
+                                                std::int64_t now_ns, RobotLink*& link) {
+  const std::string name = h.name.str();
+  RobotLink* l = by_name(name);
+  HelloResult result = HelloResult::kBack;
+  if (l && l->connected && l->endpoint != from && now_ns - l->last_seen_ns < kLostAfterNs)
+    return HelloResult::kNameInUse;
+  if (!l) {
+    if (links_.size() >= max_) return HelloResult::kFull;
+    const std::uint32_t id = next_id_++;
+    l = &links_[id];
+    l->id = id;
+    l->name = name;
+    result = HelloResult::kNew;
+  }
+  if (l->endpoint != from || !l->connected) {
+    l->joined_ns = now_ns;
+    l->reset_sequence();
+  }
+  l->endpoint = from;
+  l->plant = h.plant;
+  l->params = {h.params.m, h.params.J, h.params.eta, h.params.gamma, h.params.l, h.params.r,
+               std::nullopt};
+  if (h.params.max_torque > 0) l->params.max_torque = h.params.max_torque;
+  l->connected = true;
+  l->last_seen_ns = now_ns;
+  link = l;
+  return result;
+}
+
+RobotLink* RobotRegistry::by_id(std::uint32_t id) {
+  auto it = links_.find(id);
+  return it == links_.end() ? nullptr : &it->second;
+}
+const RobotLink* RobotRegistry::by_id(std::uint32_t id) const {
+  auto it = links_.find(id);
+  return it == links_.end() ? nullptr : &it->second;
+}
+RobotLink* RobotRegistry::by_name(const std::string& name) {
+  for (auto& [id, l] : links_)
+    if (l.name == name) return &l;
+  return nullptr;
+}
+const RobotLink* RobotRegistry::by_name(const std::string& name) const {
+  for (const auto& [id, l] : links_)
+    if (l.name == name) return &l;
+  return nullptr;
+}
+
+std::vector<RobotLink*> RobotRegistry::sweep(std::int64_t now_ns) {
+  std::vector<RobotLink*> lost;
+  for (auto& [id, l] : links_)
+    if (l.connected && now_ns - l.last_seen_ns > kLostAfterNs) {
+      l.connected = false;
+      lost.push_back(&l);
+    }
+  return lost;
+}
+
+std::vector<const RobotLink*> RobotRegistry::all() const {
+  std::vector<const RobotLink*> v;
+  for (const auto& [id, l] : links_) v.push_back(&l);
+  return v;
+}
+std::vector<RobotLink*> RobotRegistry::all() {
+  std::vector<RobotLink*> v;
+  for (auto& [id, l] : links_) v.push_back(&l);
+  return v;
+}
+
+nlohmann::json to_json(const RobotLink& l, std::int64_t now_ns) {
+  nlohmann::json j = {
+      {"id", l.id},
+      {"name", l.name},
+      {"plant", protocol::to_string(l.plant)},
+      {"endpoint", l.endpoint.address().to_string() + ":" + std::to_string(l.endpoint.port())},
+      {"link", l.connected ? "connected" : "lost"},
+      {"last_seen_s", (now_ns - l.last_seen_ns) * 1e-9},
+      {"rtt_ms", l.rtt_ns * 1e-6},
+      {"clock_offset_ms", l.clock_offset_ns * 1e-6},
+      {"loss_percent", l.loss_percent()},
+      {"datagrams", l.received},
+      {"sequence_gaps", l.gaps},
+      {"late_datagrams", l.late},
+      {"states", l.states},
+      {"params", {{"m", l.params.m}, {"J", l.params.J}, {"eta", l.params.eta}, {"gamma", l.params.gamma},
+                  {"l", l.params.l}, {"r", l.params.r},
+                  {"max_torque", l.params.max_torque ? nlohmann::json(*l.params.max_torque) : nlohmann::json()}}},
+      {"state", nullptr}};
+  if (l.state) {
+    const protocol::State& s = *l.state;
+    nlohmann::json st = {{"experiment", s.experiment},
+                         {"t", s.t},
+                         {"mode", protocol::to_string(s.mode)},
+                         {"stop_reason", protocol::to_string(s.stop_reason)},
+                         {"x", s.x}, {"y", s.y}, {"theta", s.theta},
+                         {"v", s.v}, {"omega", s.omega},
+                         {"e", {s.ex, s.ey}}, {"error", std::hypot(s.ex, s.ey)},
+                         {"u1", s.u1}, {"u2", s.u2}, {"tau_r", s.tau_r}, {"tau_l", s.tau_l},
+                         {"input_seq", s.input_seq}, {"input_age", s.input_age},
+                         {"overruns", s.overruns}, {"ticks", s.ticks},
+                         {"exec_time_max_us", s.exec_time_max_us}};
+    if (s.has_true_pose) st["true_pose"] = {s.true_x, s.true_y, s.true_theta};
+    j["state"] = st;
+  }
+  return j;
+}
+
+}  // namespace testbed::server

@@ -1,0 +1,69 @@
+// Every robot daemon the server has heard from, with its link state.
+#pragma once
+
+#include <boost/asio/ip/udp.hpp>
+#include <cstdint>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "control/robot_params.h"
+#include "protocol/messages.h"
+
+namespace testbed::server {
+
+// A daemon that sends nothing for this long is marked lost (it PINGs at 10 Hz).
+inline constexpr std::int64_t kLostAfterNs = 500'000'000;
+
+struct RobotLink {
+  std::uint32_t id = 0;                 // its sender id
+  std::string name;
+  boost::asio::ip::udp::endpoint endpoint;
+  protocol::PlantKind plant = protocol::PlantKind::kSim;
+  control::RobotParams params;          // its own parameters (HELLO)
+  bool connected = false;
+  std::int64_t joined_ns = 0, last_seen_ns = 0;
+  std::int64_t rtt_ns = 0, clock_offset_ns = 0;  // as the daemon measures them
+
+  // Datagram sequence accounting (loss and gaps), since the daemon's last HELLO.
+  std::uint32_t first_seq = 0, max_seq = 0;
+  std::uint64_t received = 0, gaps = 0, late = 0;
+  std::uint64_t states = 0;
+
+  std::optional<protocol::State> state;  // the newest STATE
+  std::uint32_t state_seq = 0;
+
+  double loss_percent() const;
+  // Records a datagram's sequence number; false if it is older than one already seen.
+  bool account(std::uint32_t seq);
+  void reset_sequence();
+};
+
+class RobotRegistry {
+ public:
+  explicit RobotRegistry(std::size_t max_robots = 256) : max_(max_robots) {}
+  enum class HelloResult { kNew, kBack, kNameInUse, kFull };
+  // A HELLO from `from`: the same name from a lost link or a new endpoint of a
+  // restarted daemon gets its old id back.
+  HelloResult hello(const protocol::Hello& h, const boost::asio::ip::udp::endpoint& from,
+                    std::int64_t now_ns, RobotLink*& link);
+  RobotLink* by_id(std::uint32_t id);
+  const RobotLink* by_id(std::uint32_t id) const;
+  RobotLink* by_name(const std::string& name);
+  const RobotLink* by_name(const std::string& name) const;
+  // Marks links silent for kLostAfterNs as lost; returns the ones that just became lost.
+  std::vector<RobotLink*> sweep(std::int64_t now_ns);
+  std::vector<const RobotLink*> all() const;
+  std::vector<RobotLink*> all();
+
+ private:
+  std::map<std::uint32_t, RobotLink> links_;
+  std::uint32_t next_id_ = 1;
+  std::size_t max_;
+};
+
+nlohmann::json to_json(const RobotLink& l, std::int64_t now_ns);
+
+}  // namespace testbed::server

@@ -1,0 +1,230 @@
+// Real processes on loopback for integration tests: start testbed-server and
+// testbed-robot daemons with ports chosen at run time, talk to the HTTP API, and stop
+// (or kill) every process a test started. Waits are bounded hang guards, never
+// timing assertions.
+#pragma once
+
+#include <fcntl.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/types.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <boost/asio/connect.hpp>
+#include <boost/asio/ip/tcp.hpp>
+#include <boost/beast/core.hpp>
+#include <boost/beast/http.hpp>
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <regex>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+#include <thread>
+#include <vector>
+
+namespace testbed::it {
+
+namespace fs = std::filesystem;
+
+inline std::string bin(const std::string& name) {
+  return std::string(TESTBED_BINARY_DIR) + "/bin/" + name;
+}
+inline std::string source(const std::string& rel) {
+  return std::string(TESTBED_SOURCE_DIR) + "/" + rel;
+}
+
+// A child process with stdout and stderr in files.
+class Process {
+ public:
+  Process(const std::vector<std::string>& argv, const fs::path& dir, const std::string& tag)
+      : out_(dir / (tag + ".out")), err_(dir / (tag + ".err")) {
+    posix_spawn_file_actions_t fa;
+    posix_spawn_file_actions_init(&fa);
+    posix_spawn_file_actions_addopen(&fa, 1, out_.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    posix_spawn_file_actions_addopen(&fa, 2, err_.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    std::vector<char*> args;
+    for (const auto& a : argv) args.push_back(const_cast<char*>(a.c_str()));
+    args.push_back(nullptr);
+    if (posix_spawn(&pid_, args[0], &fa, nullptr, args.data(), environ) != 0)
+      throw std::runtime_error("cannot start " + argv[0]);
+    posix_spawn_file_actions_destroy(&fa);
+  }
+  ~Process() { kill_now(); }
+  Process(const Process&) = delete;
+  Process& operator=(const Process&) = delete;
+
+  pid_t pid() const { return pid_; }
+  bool running() {
+    if (pid_ <= 0) return false;
+    int st = 0;
+    const pid_t r = waitpid(pid_, &st, WNOHANG);
+    if (r == pid_) {
+      status_ = st;
+      pid_ = -1;
+      return false;
+    }
+    return true;
+  }
+  void signal(int sig) {
+    if (pid_ > 0) ::kill(pid_, sig);
+  }
+  // Waits for exit up to `guard`; returns the exit code, or -1 (still running: killed).
+  int wait_exit(std::chrono::milliseconds guard = std::chrono::seconds(10)) {
+    const auto end = std::chrono::steady_clock::now() + guard;
+    while (running() && std::chrono::steady_clock::now() < end)
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    if (running()) {
+      kill_now();
+      return -1;
+    }
+    return WIFEXITED(status_) ? WEXITSTATUS(status_) : 128 + WTERMSIG(status_);
+  }
+  void kill_now() {
+    if (pid_ > 0) {
+      ::kill(pid_, SIGKILL);
+      int st = 0;
+      waitpid(pid_, &st, 0);
+      status_ = st;
+      pid_ = -1;
+    }
+  }
+  std::string out() const { return slurp(out_); }
+  std::string err() const { return slurp(err_); }
+  // Waits (hang guard) until stdout matches `re`; returns the match.
+  std::smatch wait_for_output(const std::regex& re, std::chrono::milliseconds guard = std::chrono::seconds(10)) {
+    const auto end = std::chrono::steady_clock::now() + guard;
+    for (;;) {
+      static thread_local std::string text;
+      text = out();
+      std::smatch m;
+      if (std::regex_search(text, m, re)) return m;
+      if (!running() || std::chrono::steady_clock::now() > end)
+        throw std::runtime_error("no output matching the pattern; stderr: " + err());
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    }
+  }
+
+ private:
+  static std::string slurp(const fs::path& p) {
+    std::ifstream f(p);
+    std::stringstream ss;
+    ss << f.rdbuf();
+    return ss.str();
+  }
+  pid_t pid_ = -1;
+  int status_ = 0;
+  fs::path out_, err_;
+};
+
+struct HttpResult {
+  int status = 0;
+  nlohmann::json body;
+};
+
+// One blocking HTTP request to 127.0.0.1:port.
+inline HttpResult http(unsigned short port, const std::string& method, const std::string& target,
+                       const std::string& body = "") {
+  namespace beast = boost::beast;
+  namespace http = beast::http;
+  boost::asio::io_context io;
+  beast::tcp_stream stream(io);
+  stream.expires_after(std::chrono::seconds(10));
+  stream.connect(boost::asio::ip::tcp::endpoint(boost::asio::ip::make_address("127.0.0.1"), port));
+  http::request<http::string_body> req{http::string_to_verb(method), target, 11};
+  req.set(http::field::host, "127.0.0.1");
+  req.set(http::field::content_type, "application/json");
+  req.body() = body;
+  req.prepare_payload();
+  http::write(stream, req);
+  beast::flat_buffer buf;
+  http::response<http::string_body> res;
+  http::read(stream, buf, res);
+  HttpResult r;
+  r.status = static_cast<int>(res.result_int());
+  r.body = nlohmann::json::parse(res.body(), nullptr, false);
+  return r;
+}
+
+// Polls `f` (hang guard `guard`) until it returns true.
+inline bool eventually(const std::function<bool()>& f,
+                       std::chrono::milliseconds guard = std::chrono::seconds(30),
+                       std::chrono::milliseconds every = std::chrono::milliseconds(10)) {
+  const auto end = std::chrono::steady_clock::now() + guard;
+  while (std::chrono::steady_clock::now() < end) {
+    if (f()) return true;
+    std::this_thread::sleep_for(every);
+  }
+  return f();
+}
+
+// A testbed: one server and its daemons, all stopped when it goes.
+class Testbed {
+ public:
+  explicit Testbed(const std::string& name) : dir_(fs::temp_directory_path() / ("testbed_it_" + name + "_" + std::to_string(getpid()))) {
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  ~Testbed() {
+    for (auto& d : daemons_) d.reset();
+    server_.reset();
+    fs::remove_all(dir_);
+  }
+  const fs::path& dir() const { return dir_; }
+
+  // Starts the server on free ports; extra args appended.
+  void start_server(const std::vector<std::string>& extra = {}) {
+    std::vector<std::string> argv = {bin("testbed-server"), "--udp-port", "0", "--http-port", "0"};
+    argv.insert(argv.end(), extra.begin(), extra.end());
+    server_ = std::make_unique<Process>(argv, dir_, "server");
+    const std::smatch m = server_->wait_for_output(std::regex(R"(UDP 127\.0\.0\.1:(\d+), HTTP http://127\.0\.0\.1:(\d+)/)"));
+    udp_port_ = static_cast<unsigned short>(std::stoi(m[1]));
+    http_port_ = static_cast<unsigned short>(std::stoi(m[2]));
+  }
+  Process& start_daemon(const std::string& name, const std::vector<std::string>& extra = {}) {
+    std::vector<std::string> argv = {bin("testbed-robot"), "--name", name, "--server",
+                                     "127.0.0.1:" + std::to_string(udp_port_)};
+    argv.insert(argv.end(), extra.begin(), extra.end());
+    daemons_.push_back(std::make_unique<Process>(argv, dir_, "robot_" + name + "_" + std::to_string(daemons_.size())));
+    return *daemons_.back();
+  }
+  Process& server() { return *server_; }
+  std::vector<std::unique_ptr<Process>>& daemons() { return daemons_; }
+  unsigned short http_port() const { return http_port_; }
+  unsigned short udp_port() const { return udp_port_; }
+  HttpResult get(const std::string& target) { return http(http_port_, "GET", target); }
+  HttpResult post(const std::string& target, const std::string& body = "") {
+    return http(http_port_, "POST", target, body);
+  }
+  // Writes a scenario file into the test's folder.
+  std::string write_scenario(const std::string& file, const nlohmann::json& j) {
+    const fs::path p = dir_ / file;
+    std::ofstream(p) << j.dump(2);
+    return p.string();
+  }
+
+ private:
+  fs::path dir_;
+  std::unique_ptr<Process> server_;
+  std::vector<std::unique_ptr<Process>> daemons_;
+  unsigned short udp_port_ = 0, http_port_ = 0;
+};
+
+inline nlohmann::json load_json(const std::string& path) {
+  std::ifstream f(path);
+  return nlohmann::json::parse(f);
+}
+
+// The named robot's entry in GET /api/robots (null if absent).
+inline nlohmann::json robot(const nlohmann::json& robots, const std::string& name) {
+  for (const auto& r : robots)
+    if (r["name"] == name) return r;
+  return nullptr;
+}
+
+}  // namespace testbed::it
