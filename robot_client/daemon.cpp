@@ -101,6 +101,15 @@ void RobotDaemon::arm_timer() {
       if (++ticks_ % 5 == 0 || !welcomed()) send_hello();
     }
     send_ping();
+    if (const std::uint8_t m = mode_.load(); m != logged_mode_) {
+      logged_mode_ = m;
+      const auto mode = static_cast<protocol::Mode>(m);
+      const auto why = static_cast<protocol::StopReason>(stop_reason_.load());
+      log(std::string("mode ") + protocol::to_string(mode) +
+          (mode == protocol::Mode::kStopped || mode == protocol::Mode::kEstopped
+               ? std::string(" (") + protocol::to_string(why) + ")"
+               : std::string()));
+    }
     arm_timer();
   });
 }
@@ -212,6 +221,8 @@ void RobotDaemon::control_loop() {
     const TickOutput out = agent.tick(in);
     drive_->apply(out.tau);
     if (out.report_due) send_now(out.state);
+    mode_.store(static_cast<std::uint8_t>(agent.mode()), std::memory_order_relaxed);
+    stop_reason_.store(static_cast<std::uint8_t>(agent.stop_reason()), std::memory_order_relaxed);
     const std::int64_t t1 = monotonic_ns();
     agent.note_exec_time(static_cast<double>(t1 - t0) / 1e3);
     next += period;

@@ -70,6 +70,7 @@ class RobotDaemon {
   std::atomic<std::uint32_t> robot_id_{0};
   std::atomic<std::int64_t> rtt_ns_{0}, offset_ns_{0};
   std::atomic<bool> running_{false};
+  std::atomic<std::uint8_t> mode_{0}, stop_reason_{0};  // published by the control thread
   DaemonCounters counters_;
 
   // Network thread only.
@@ -79,6 +80,7 @@ class RobotDaemon {
   std::uint32_t last_command_seq_ = 0;
   std::uint32_t last_input_seq_ = 0;
   int ticks_ = 0;
+  std::uint8_t logged_mode_ = 0;
 
   std::thread control_;
 };

@@ -33,7 +33,7 @@ struct AgentDefaults {
 };
 
 // Time constant of the controlled stop: v and ω decay like e^{−t/τ} [s].
-inline constexpr double kStopTimeConstant = 0.1;
+inline constexpr double kStopTimeConstant = 0.08;
 
 struct TickOutput {
   control::WheelTorques tau;          // to apply now
@@ -53,6 +53,7 @@ class RobotAgent {
   TickOutput tick(const InputSample& input);
 
   protocol::Mode mode() const { return mode_; }
+  protocol::StopReason stop_reason() const { return stop_reason_; }
   double time() const { return static_cast<double>(k_) / rate_; }  // experiment time [s]
   int control_rate() const { return rate_; }
   double time_scale() const { return time_scale_; }

@@ -70,6 +70,10 @@ class HttpServer {
   HttpServer(boost::asio::io_context& io, const boost::asio::ip::tcp::endpoint& endpoint,
              const Router& router, HttpLimits limits = {});
   ~HttpServer();
+  HttpServer(const HttpServer&) = delete;
+  HttpServer& operator=(const HttpServer&) = delete;
+  // start(), stop() and open_sessions() run on the io_context's thread (or while it is
+  // not running); port() from anywhere. Routes added to the router later are not seen.
   void start();
   void stop();  // closes the acceptor and every open session
   std::uint16_t port() const;

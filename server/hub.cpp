@@ -105,6 +105,7 @@ void Hub::on_hello(const protocol::Hello& h, const udp::endpoint& from, std::int
 void Hub::on_state(RobotLink& link, std::uint32_t seq, const protocol::State& s) {
   link.state = s;
   link.state_seq = seq;
+  link.latency.used(s.input_seq, link.last_seen_ns);
   ++link.states;
   link.rtt_ns = s.rtt_ns;
   link.clock_offset_ns = s.clock_offset_ns;
@@ -118,7 +119,8 @@ void Hub::on_state(RobotLink& link, std::uint32_t seq, const protocol::State& s)
   const auto& specs = e->scenario().agents;
   for (std::size_t i = 0; i < specs.size(); ++i) {
     if (specs[i].leader != me->id) continue;
-    if (const RobotLink* f = registry_.by_id(e->agents()[i].robot_id)) udp_.send(f->endpoint, ls);
+    if (RobotLink* f = registry_.by_id(e->agents()[i].robot_id))
+      f->latency.sent(udp_.send(f->endpoint, ls), protocol::monotonic_ns());
   }
 }
 
@@ -300,7 +302,8 @@ void Hub::stream(int id) {
   const auto& specs = e->scenario().agents;
   for (std::size_t i = 0; i < specs.size(); ++i) {
     if (!specs[i].follows_reference()) continue;
-    if (const RobotLink* l = registry_.by_id(e->agents()[i].robot_id)) udp_.send(l->endpoint, ref);
+    if (RobotLink* l = registry_.by_id(e->agents()[i].robot_id))
+      l->latency.sent(udp_.send(l->endpoint, ref), now);
   }
   // Absolute deadlines: the stream does not drift with the handler's own latency.
   const double period_ns = 1e9 / (e->scenario().stream_rate * e->time_scale());

@@ -1,8 +1,29 @@
 #include "server/robot_registry.h"
 
+#include <algorithm>
 #include <cmath>
 
 namespace testbed::server {
+
+void InputLatency::sent(std::uint32_t seq, std::int64_t ns) { sent_[seq % kSent] = {seq, ns}; }
+
+void InputLatency::used(std::uint32_t seq, std::int64_t ns) {
+  if (seq == 0 || seq == last_used_) return;
+  last_used_ = seq;
+  const auto& [s, t] = sent_[seq % kSent];
+  if (s != seq) return;
+  samples_[n_ % kSamples] = static_cast<double>(ns - t) / 1e3;
+  ++n_;
+}
+
+double InputLatency::percentile_us(double p) const {
+  const std::size_t n = std::min(n_, kSamples);
+  if (n == 0) return 0;
+  std::vector<double> v(samples_.begin(), samples_.begin() + static_cast<long>(n));
+  const auto k = static_cast<std::size_t>(std::min<double>(n - 1, std::floor(p / 100.0 * n)));
+  std::nth_element(v.begin(), v.begin() + static_cast<long>(k), v.end());
+  return v[k];
+}
 
 double RobotLink::loss_percent() const {
   if (received == 0) return 0;
@@ -118,6 +139,8 @@ nlohmann::json to_json(const RobotLink& l, std::int64_t now_ns) {
       {"sequence_gaps", l.gaps},
       {"late_datagrams", l.late},
       {"states", l.states},
+      {"input_roundtrip_us", {{"p50", l.latency.percentile_us(50)}, {"p99", l.latency.percentile_us(99)},
+                              {"count", l.latency.count()}}},
       {"params", {{"m", l.params.m}, {"J", l.params.J}, {"eta", l.params.eta}, {"gamma", l.params.gamma},
                   {"l", l.params.l}, {"r", l.params.r},
                   {"max_torque", l.params.max_torque ? nlohmann::json(*l.params.max_torque) : nlohmann::json()}}},

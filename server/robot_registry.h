@@ -3,6 +3,7 @@
 
 #include <boost/asio/ip/udp.hpp>
 #include <cstdint>
+#include <array>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <optional>
@@ -16,6 +17,25 @@ namespace testbed::server {
 
 // A daemon that sends nothing for this long is marked lost (it PINGs at 10 Hz).
 inline constexpr std::int64_t kLostAfterNs = 500'000'000;
+
+// Round trips from an input (REFERENCE or LEADER_STATE) leaving the server to the first
+// STATE that used it arriving back: the testbed's end-to-end control latency.
+class InputLatency {
+ public:
+  void sent(std::uint32_t seq, std::int64_t ns);
+  // A STATE that used input `seq` arrived at `ns`.
+  void used(std::uint32_t seq, std::int64_t ns);
+  std::size_t count() const { return n_; }
+  // Percentile p in [0, 100] of the last kSamples round trips [µs]; 0 without samples.
+  double percentile_us(double p) const;
+
+ private:
+  static constexpr std::size_t kSent = 512, kSamples = 4096;
+  std::array<std::pair<std::uint32_t, std::int64_t>, kSent> sent_{};
+  std::array<double, kSamples> samples_{};
+  std::size_t n_ = 0;
+  std::uint32_t last_used_ = 0;
+};
 
 struct RobotLink {
   std::uint32_t id = 0;                 // its sender id
@@ -32,6 +52,7 @@ struct RobotLink {
   std::uint64_t received = 0, gaps = 0, late = 0;
   std::uint64_t states = 0;
 
+  InputLatency latency;
   std::optional<protocol::State> state;  // the newest STATE
   std::uint32_t state_seq = 0;
 

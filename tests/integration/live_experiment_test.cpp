@@ -176,5 +176,27 @@ TEST(LiveExperiment, ApiLifecycleStartStopAndErrors) {
   EXPECT_EQ(tb.get("/api/experiments").body.size(), 2u);
 }
 
+TEST(LiveExperiment, SigtermStopsTheRunningExperimentAndItsRobots) {
+  Testbed tb("sigterm");
+  const std::string file = tb.write_scenario("pentagon.json", pentagon(600));
+  tb.start_server({"--time-scale", "5", "--run", file});
+  for (const auto& a : kAgents) tb.start_daemon(a);
+  ASSERT_TRUE(eventually([&] {
+    const json e = tb.get("/api/experiments/1").body;
+    return e["status"] == "running" && e["t"].get<double>() > 3;
+  }, 30s));
+  tb.server().signal(SIGTERM);
+  EXPECT_EQ(tb.server().wait_exit(), 0) << tb.server().err();
+  EXPECT_NE(tb.server().err().find("stopped {\"reason\":\"server shutdown\""), std::string::npos)
+      << tb.server().err();
+  // Every robot was commanded to stop (not merely timed out).
+  for (auto& d : tb.daemons()) {
+    EXPECT_TRUE(eventually([&] { return d->err().find("mode stopped (command)") != std::string::npos; }, 5s))
+        << d->err();
+    d->signal(SIGTERM);
+    EXPECT_EQ(d->wait_exit(), 0);
+  }
+}
+
 }  // namespace
 }  // namespace testbed::it
