@@ -1,0 +1,13 @@
+# db: the SQLite experiment store, its writer thread, and testbed-db.
+find_package(SQLite3 REQUIRED)
+find_package(Threads REQUIRED)
+
+if(NOT EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/store.cpp)
+  return()  # being written
+endif()
+add_library(db
+  sqlite_util.cpp
+  schema.cpp
+  store.cpp)
+target_include_directories(db PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(db PUBLIC SQLite::SQLite3 Threads::Threads)
