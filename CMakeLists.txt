@@ -22,6 +22,14 @@ if(TESTBED_SANITIZE)
   add_link_options(-fsanitize=${_san})
 endif()
 
+# Recorded with every experiment: the version and the commit the build came from.
+execute_process(COMMAND git rev-parse --short=12 HEAD WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}
+                OUTPUT_VARIABLE TESTBED_GIT_COMMIT OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
+if(NOT TESTBED_GIT_COMMIT)
+  set(TESTBED_GIT_COMMIT "unknown")
+endif()
+add_compile_definitions(TESTBED_VERSION="${PROJECT_VERSION}" TESTBED_GIT_COMMIT="${TESTBED_GIT_COMMIT}")
+
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(nlohmann_json 3.10 REQUIRED)
 

@@ -2,3 +2,10 @@
 add_executable(bench-control control_bench.cpp)
 target_link_libraries(bench-control PRIVATE control sim benchmark::benchmark)
 target_compile_definitions(bench-control PRIVATE TESTBED_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# Reference-to-state round trip (issue 3): plain programs, run by bench/roundtrip.sh.
+find_package(Threads REQUIRED)
+add_executable(bench-udp-pingpong udp_pingpong.cpp)
+target_link_libraries(bench-udp-pingpong PRIVATE Threads::Threads)
+add_executable(bench-roundtrip-summary roundtrip_summary.cpp)
+target_link_libraries(bench-roundtrip-summary PRIVATE nlohmann_json::nlohmann_json)

@@ -8,6 +8,13 @@ endif()
 add_library(db
   sqlite_util.cpp
   schema.cpp
-  store.cpp)
+  store.cpp
+  store_statements.cpp
+  writer.cpp
+  export.cpp
+  stats.cpp)
 target_include_directories(db PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(db PUBLIC SQLite::SQLite3 Threads::Threads)
+target_link_libraries(db PUBLIC SQLite::SQLite3 Threads::Threads nlohmann_json::nlohmann_json)
+
+add_executable(testbed-db testbed_db_main.cpp)
+target_link_libraries(testbed-db PRIVATE db)

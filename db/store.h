@@ -128,7 +128,10 @@ class Store {
   // Writes. A finished experiment (finished, stopped, aborted) is immutable except its
   // notes and tags: the database itself refuses other changes (triggers) with DbError.
   void insert_experiment(const ExperimentRecord& e);  // e.id must be set (> 0)
+  // Inserts with a new id (one above every id ever used) and returns it.
+  std::int64_t create_experiment(const ExperimentRecord& e);
   void insert_agent(const AgentRecord& a);
+  // started / ended of 0 leave those columns as they are.
   void update_status(std::int64_t id, const std::string& status, double started, double ended,
                      const std::string& stop_reason);
   void insert_reference(const ReferenceRecord& r);

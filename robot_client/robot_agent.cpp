@@ -79,6 +79,7 @@ bool RobotAgent::handle(const Command& c) {
       stop_reason_ = StopReason::kNone;
       started_ = false;
       k_ = 0;
+      used_seq_ = 0, used_arrival_ns_ = 0, used_t_ = 0;  // no input of this experiment yet
       return true;
     }
     case CommandKind::kStart:
@@ -94,6 +95,7 @@ bool RobotAgent::handle(const Command& c) {
       stop_reason_ = StopReason::kNone;
       return true;
     case CommandKind::kStop:
+      if (c.experiment != experiment_) return true;  // not ours (an old experiment's STOP)
       if (mode_ != Mode::kEstopped) {
         mode_ = started_ ? Mode::kStopped : Mode::kIdle;
         stop_reason_ = StopReason::kCommand;

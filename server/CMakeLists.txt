@@ -4,13 +4,14 @@ find_package(Threads REQUIRED)
 
 add_library(server_lib
   http_server.cpp
+  http_session.cpp
   udp_endpoint.cpp
   robot_registry.cpp
   experiment.cpp
   hub.cpp
   api.cpp)
 target_include_directories(server_lib PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(server_lib PUBLIC sim protocol Boost::boost Boost::system Threads::Threads
+target_link_libraries(server_lib PUBLIC sim protocol db Boost::boost Boost::system Threads::Threads
   nlohmann_json::nlohmann_json)
 
 add_executable(testbed-server main.cpp)

@@ -1,9 +1,12 @@
 // HTTP/1.1 server for the JSON API (Boost.Beast), one session per connection, on the
-// server's single io_context. Handlers run on that thread and must not block.
+// server's single io_context. Handlers run on that thread and must not block: slow work
+// goes to an async handler (reply later, from any thread) or a streamed body generator
+// (run on the server's worker pool).
 #pragma once
 
 #include <boost/asio/io_context.hpp>
 #include <boost/asio/ip/tcp.hpp>
+#include <boost/asio/thread_pool.hpp>
 #include <cstdint>
 #include <functional>
 #include <map>
@@ -31,6 +34,23 @@ struct HttpResponse {
   std::string content_type = "application/json";
   std::string body;
   std::vector<std::pair<std::string, std::string>> headers;  // extra headers
+
+  // Streamed body. When set, `body` is ignored and the body is sent as it is generated:
+  // with Transfer-Encoding: chunked to HTTP/1.1 clients, delimited by closing the
+  // connection for HTTP/1.0 ones. The session calls stream(chunk) with `chunk` empty,
+  // the call appends the next piece (~64 KiB is a good size) and returns true if there
+  // may be more, false if this was the last call; the piece from the last call is still
+  // sent. Empty pieces are skipped, so `return true` with nothing appended is allowed.
+  // Calls are sequential, never concurrent; the next one is made only after the previous
+  // piece was written to the socket (one piece in memory). They run on the server's
+  // worker pool if it has one, else on the io thread. If the first call throws, the
+  // client gets 500 {"error": ...}; a later throw closes the connection after what was
+  // sent (an HTTP/1.1 client sees a body without its last chunk; an HTTP/1.0 one cannot
+  // tell). On any end (done, throw, client gone, stop()) the session destroys the
+  // generator after its last call returned, on the pool if any. Status must allow a body
+  // (not 1xx, 204, 304); headers must not set Content-Length or Transfer-Encoding (else
+  // 500). The idle timeout bounds each write, not a generator call.
+  std::function<bool(std::string& chunk)> stream;
 };
 
 HttpResponse json_response(int status, const nlohmann::json& body);
@@ -39,20 +59,40 @@ HttpResponse json_error(int status, const std::string& message);
 
 using Handler = std::function<HttpResponse(const HttpRequest&)>;
 
+// Delivers an async handler's response (whole or streamed). Callable from any thread, at
+// any time while the io_context exists (it posts to it); only the first call counts, later
+// ones are ignored. After the connection has gone, or after the reply timeout (see
+// HttpLimits::idle_timeout_s), it does nothing. Keeping it does not keep the connection.
+using HttpReply = std::function<void(HttpResponse)>;
+// Runs on the io thread and must return quickly; it may call `reply` before returning or
+// keep it (copies share the once-only guard) and call it later, e.g. from a worker.
+using AsyncHandler = std::function<void(HttpRequest request, HttpReply reply)>;
+
 // Routes by method and path pattern; segments in braces capture: "/api/experiments/{id}".
 class Router {
  public:
   void add(const std::string& method, const std::string& pattern, Handler handler);
+  void add_async(const std::string& method, const std::string& pattern, AsyncHandler handler);
   // 404 {"error": "no route ..."} for an unknown path, 405 with an Allow header for a
   // known path and another method; a handler's exception becomes 500 with its message.
+  // An async route cannot answer here: 500 naming dispatch_async.
   HttpResponse dispatch(HttpRequest& request) const;
+  // As dispatch, for every route; `reply` is called exactly once (synchronously unless an
+  // async handler defers it). An exception thrown by an async handler before it replied
+  // becomes 500; after it replied, it is ignored.
+  void dispatch_async(HttpRequest request, HttpReply reply) const;
 
  private:
   struct Route {
     std::string method;
     std::vector<std::string> segments;
-    Handler handler;
+    Handler handler;  // exactly one of the two is set
+    AsyncHandler async_handler;
   };
+  void add_route(const std::string& method, const std::string& pattern, Route route);
+  // The route for the request (filling its path, query and params), or nullptr with the
+  // 400, 404 or 405 answer in `error`.
+  const Route* find(HttpRequest& request, HttpResponse& error) const;
   std::vector<Route> routes_;
 };
 
@@ -60,15 +100,22 @@ struct HttpLimits {
   std::size_t max_body = 1 << 20;       // request bodies above are refused with 413
   std::size_t max_header = 16 << 10;    // request headers above are refused with 431
   std::size_t max_connections = 256;    // further connections are closed at once
-  int idle_timeout_s = 60;              // an idle keep-alive connection is closed
+  int idle_timeout_s = 60;              // an idle keep-alive connection is closed, a
+                                        // stalled write aborted, and an async handler
+                                        // that has not replied by then answered with 500
 };
 
 class HttpServer {
  public:
   // Binds and listens at once (throws boost::system::system_error on failure, e.g.
   // the port in use); start() begins accepting. Port 0 picks a free port.
+  // `workers` (optional, not owned) runs streamed-body generators; without it they run on
+  // the io thread. A generator call counts as work of `io` (run() does not return before
+  // its result is handled) and posts back to it: join the pool after io.run() returned,
+  // before `io` is destroyed.
   HttpServer(boost::asio::io_context& io, const boost::asio::ip::tcp::endpoint& endpoint,
-             const Router& router, HttpLimits limits = {});
+             const Router& router, HttpLimits limits = {},
+             boost::asio::thread_pool* workers = nullptr);
   ~HttpServer();
   HttpServer(const HttpServer&) = delete;
   HttpServer& operator=(const HttpServer&) = delete;

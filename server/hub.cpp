@@ -38,15 +38,35 @@ Hub::Hub(asio::io_context& io, HubConfig config)
              on_datagram(from, d, now);
            }),
       house_timer_(io),
-      stream_timer_(io) {}
+      stream_timer_(io),
+      next_id_(cfg_.first_experiment_id) {}
 
 void Hub::start() {
   udp_.start();
   housekeeping();
 }
 
+void Hub::record(db::Record r) {
+  if (cfg_.store) cfg_.store->push(std::move(r));
+}
+
+Experiment* Hub::experiment_of(const std::string& name) {
+  Experiment* e = active();
+  return e && e->agent(name) ? e : nullptr;
+}
+
 void Hub::event(const Experiment* e, const std::string& agent, const std::string& kind,
                 const json& detail) {
+  if (e && e->status() != ExperimentStatus::kCreated) {
+    db::EventRecord r;
+    r.experiment = e->id();
+    r.t = e->time_at(monotonic_ns());
+    r.wall = unix_now();
+    if (!agent.empty()) r.agent = agent;
+    r.kind = kind;
+    r.detail = detail.is_null() ? "{}" : detail.dump();
+    record(std::move(r));
+  }
   if (!cfg_.verbose) return;
   std::string line = "testbed-server: ";
   if (e) line += "experiment " + std::to_string(e->id()) + ": ";
@@ -67,7 +87,7 @@ void Hub::on_datagram(const udp::endpoint& from, std::span<const std::uint8_t> d
   if (!link || link->endpoint != from) return ++rejected_, void();  // unknown: it must HELLO
   if (!link->connected) {
     link->connected = true;
-    event(active(), link->name, "recovered");
+    event(experiment_of(link->name), link->name, "recovered");
   }
   link->last_seen_ns = now;
   link->account(m.header.seq);
@@ -92,7 +112,7 @@ void Hub::on_hello(const protocol::Hello& h, const udp::endpoint& from, std::int
   link->account(seq);
   udp_.send(from, protocol::Welcome{link->id, protocol::WelcomeStatus::kOk});
   if (!fresh) return;  // a repeated HELLO
-  event(active(), link->name, r == RobotRegistry::HelloResult::kNew ? "joined" : "rejoined",
+  event(experiment_of(link->name), link->name, r == RobotRegistry::HelloResult::kNew ? "joined" : "rejoined",
         {{"plant", protocol::to_string(link->plant)},
          {"endpoint", from.address().to_string() + ":" + std::to_string(from.port())}});
   // A daemon that comes back has lost its assignment: assign it again.
@@ -103,6 +123,14 @@ void Hub::on_hello(const protocol::Hello& h, const udp::endpoint& from, std::int
 }
 
 void Hub::on_state(RobotLink& link, std::uint32_t seq, const protocol::State& s) {
+  Experiment* run = running();
+  const ExperimentAgent* mine = run && s.experiment == static_cast<std::uint32_t>(run->id())
+                                    ? run->agent_of_robot(link.id)
+                                    : nullptr;
+  if (mine) {
+    note_state_change(*run, mine->id, link, s);
+    record_sample(*run, mine->id, seq, s);
+  }
   link.state = s;
   link.state_seq = seq;
   link.latency.used(s.input_seq, link.last_seen_ns);
@@ -158,7 +186,7 @@ void Hub::send_reliable(std::uint32_t robot_id, const protocol::Message& msg,
 
 void Hub::housekeeping() {
   const std::int64_t now = monotonic_ns();
-  for (RobotLink* l : registry_.sweep(now)) event(active(), l->name, "lost");
+  for (RobotLink* l : registry_.sweep(now)) event(experiment_of(l->name), l->name, "lost");
   std::vector<Pending> failed;
   for (auto it = pending_.begin(); it != pending_.end();) {
     const RobotLink* link = registry_.by_id(it->robot_id);
@@ -180,7 +208,7 @@ void Hub::housekeeping() {
     bind_and_assign(*e);
     if (e->status() == ExperimentStatus::kCreated && e->auto_start() && e->all_assigned()) {
       const ApiReply r = start_experiment(e->id());
-      if (r.status != 200) event(e, "", "cannot start", r.body);
+      if (r.status != 200) event(e, "", "start_failed", r.body);
     }
   }
   house_timer_.expires_after(kHousekeeping);
@@ -246,12 +274,73 @@ void Hub::bind_and_assign(Experiment& e) {
       ag->assign_seq = 0;
       ag->assigned = ok;
       ag->refused = o == Outcome::kRefused;
-      if (o != Outcome::kNoAnswer) event(ex, agent_id, ok ? "assigned" : "refused its assignment");
+      if (o != Outcome::kNoAnswer) event(ex, agent_id, ok ? "assigned" : "refused");
       // A daemon that rejoins a running experiment starts again at once.
       if (ok && ex->status() == ExperimentStatus::kRunning)
         send_reliable(ag->robot_id, protocol::Start{static_cast<std::uint32_t>(id), ex->start_ns(),
                                                     ex->time_scale()});
     });
+  }
+}
+
+// ---------------------------------------------------------------- records
+
+void Hub::record_agents(const Experiment& e) {
+  const auto& specs = e.scenario().agents;
+  for (std::size_t i = 0; i < specs.size(); ++i) {
+    const sim::AgentSpec& a = specs[i];
+    const RobotLink* l = registry_.by_id(e.agents()[i].robot_id);
+    const bool hardware = l && l->plant == protocol::PlantKind::kHardware;
+    const control::RobotParams& p = hardware ? l->params : a.params;
+    db::AgentRecord r;
+    r.experiment = e.id();
+    r.agent = a.id;
+    r.daemon = l ? l->name : "";
+    r.plant = hardware ? "hardware" : "sim";
+    r.robot = hardware ? l->name : a.robot;
+    r.params = json{{"m", p.m}, {"J", p.J}, {"eta", p.eta}, {"gamma", p.gamma}, {"l", p.l}, {"r", p.r},
+                    {"max_torque", p.max_torque ? json(*p.max_torque) : json()}}
+                   .dump();
+    r.leader = a.leader;
+    r.lx_off = a.follower.lx_off;
+    r.ly_off = a.follower.ly_off;
+    r.ly_comp = control::to_string(a.follower.ly_comp);
+    r.gains = json{{"Ke", a.follower.gains.Ke}, {"Kz", a.follower.gains.Kz}, {"L", a.follower.gains.L}}.dump();
+    record(std::move(r));
+  }
+}
+
+void Hub::record_sample(const Experiment& e, const std::string& agent, std::uint32_t seq,
+                        const protocol::State& s) {
+  db::SampleRecord r;
+  r.experiment = e.id();
+  r.agent = agent;
+  r.t = s.t;
+  r.seq = seq;
+  r.x = s.x, r.y = s.y, r.theta = s.theta, r.v = s.v, r.omega = s.omega;
+  r.ex = s.ex, r.ey = s.ey, r.u1 = s.u1, r.u2 = s.u2, r.tau_r = s.tau_r, r.tau_l = s.tau_l;
+  if (s.has_true_pose) r.true_x = s.true_x, r.true_y = s.true_y, r.true_theta = s.true_theta;
+  if (s.input_seq) r.latency = s.input_age;
+  r.overruns = s.overruns;
+  r.mode = protocol::to_string(s.mode);
+  record(std::move(r));
+}
+
+// Mode transitions and bursts of control overruns become events.
+void Hub::note_state_change(const Experiment& e, const std::string& agent, RobotLink& link,
+                            const protocol::State& s) {
+  const bool same_run = link.state && link.state->experiment == s.experiment;
+  if (!same_run || link.state->mode != s.mode)
+    event(&e, agent, "mode",
+          {{"mode", protocol::to_string(s.mode)}, {"reason", protocol::to_string(s.stop_reason)}});
+  // Overruns: one event per agent per 5 s of experiment time at most, with the count since
+  // the last one (a burst), so that a loaded machine does not flood the record.
+  auto& [last_t, last_total] = overrun_events_[link.id];
+  if (!same_run) last_t = 0, last_total = 0;
+  if (s.overruns > last_total && s.t - last_t >= 5.0) {
+    event(&e, agent, "overruns", {{"new", s.overruns - last_total}, {"total", s.overruns}});
+    last_t = s.t;
+    last_total = s.overruns;
   }
 }
 
@@ -277,6 +366,8 @@ Experiment* Hub::active() {
 void Hub::begin(Experiment& e, std::int64_t now) {
   const std::int64_t t0 = now + kStartLeadNs;
   e.mark_started(t0);
+  record(db::StatusUpdate{e.id(), "running", unix_now(), 0, ""});
+  record_agents(e);
   for (const auto& a : e.agents())
     send_reliable(a.robot_id, protocol::Start{static_cast<std::uint32_t>(e.id()), t0, e.time_scale()});
   event(&e, "", "started", {{"time_scale", e.time_scale()}, {"duration", e.scenario().duration}});
@@ -299,6 +390,8 @@ void Hub::stream(int id) {
                                 {r.p.x(), r.p.y()}, {r.dp.x(), r.dp.y()}, {r.ddp.x(), r.ddp.y()},
                                 {r.d3p.x(), r.d3p.y()}, li.vd, li.omegad, li.vd_dot,
                                 li.omegad_dot, li.vd_ddot, li.omegad_ddot};
+  record(db::ReferenceRecord{id, ++reference_seq_, t, r.p.x(), r.p.y(), r.dp.x(), r.dp.y(),
+                             r.ddp.x(), r.ddp.y(), li.vd, li.omegad});
   const auto& specs = e->scenario().agents;
   for (std::size_t i = 0; i < specs.size(); ++i) {
     if (!specs[i].follows_reference()) continue;
@@ -322,7 +415,14 @@ void Hub::end(Experiment& e, ExperimentStatus status, const std::string& reason)
   if (was_running) stream_timer_.cancel();
   for (const auto& a : e.agents())
     if (a.robot_id && reason != "estop") send_reliable(a.robot_id, protocol::Stop{static_cast<std::uint32_t>(e.id())});
+  for (const auto& a : e.agents())
+    if (const RobotLink* l = registry_.by_id(a.robot_id); l && was_running)
+      event(&e, a.id, "link",
+            {{"loss_percent", l->loss_percent()}, {"sequence_gaps", l->gaps}, {"datagrams", l->received},
+             {"rtt_ms", l->rtt_ns * 1e-6}, {"input_roundtrip_p50_us", l->latency.percentile_us(50)},
+             {"input_roundtrip_p99_us", l->latency.percentile_us(99)}});
   event(&e, "", to_string(status), {{"reason", reason}, {"t", e.time_at(0)}});
+  record(db::StatusUpdate{e.id(), to_string(status), 0, unix_now(), reason});
 }
 
 void Hub::shutdown(std::function<void()> done) {
@@ -357,16 +457,33 @@ ApiReply Hub::robots() const {
 
 ApiReply Hub::create_experiment(const std::string& text, bool auto_start) {
   try {
-    return create_experiment(sim::parse_scenario_text(text, "scenario"), auto_start);
+    return create_experiment(sim::parse_scenario_text(text, "scenario"), auto_start, text);
   } catch (const sim::ScenarioError& e) {
     return {400, {{"error", e.what()}, {"path", e.path()}, {"detail", e.detail()}}};
   }
 }
 
-ApiReply Hub::create_experiment(sim::Scenario sc, bool auto_start) {
+ApiReply Hub::create_experiment(sim::Scenario sc, bool auto_start, const std::string& text) {
   if (Experiment* r = running())
     return error(409, "experiment " + std::to_string(r->id()) + " is running; stop it first");
-  const int id = next_id_++;
+  db::ExperimentRecord rec;
+  rec.name = sc.name;
+  rec.kind = "live";
+  rec.status = "created";
+  rec.scenario = text.empty() ? sc.source_json.dump(2) : text;
+  rec.software_version = TESTBED_VERSION;
+  rec.git_commit = TESTBED_GIT_COMMIT;
+  rec.created = unix_now();
+  rec.duration = sc.duration;
+  rec.time_scale = cfg_.time_scale;
+  int id = next_id_++;
+  if (cfg_.catalog) {
+    try {
+      id = static_cast<int>(cfg_.catalog->create_experiment(rec));
+    } catch (const db::DbError& err) {
+      return error(500, std::string("cannot record the experiment: ") + err.what());
+    }
+  }
   auto e = std::make_unique<Experiment>(id, std::move(sc), cfg_.time_scale, auto_start);
   event(e.get(), "", "created", {{"name", e->scenario().name}, {"agents", e->agents().size()}});
   experiments_[id] = std::move(e);
@@ -418,8 +535,11 @@ ApiReply Hub::estop() {
     send_reliable(l->id, protocol::Estop{});
     ++n;
   }
-  if (Experiment* e = active()) end(*e, ExperimentStatus::kStopped, "estop");
-  event(nullptr, "", "E-STOP", {{"robots", n}});
+  if (Experiment* e = active()) {
+    event(e, "", "estop", {{"robots", n}});
+    end(*e, ExperimentStatus::kStopped, "estop");
+  }
+  event(nullptr, "", "estop", {{"robots", n}});
   return {200, {{"estop", true}, {"robots", n}}};
 }
 

@@ -12,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include "db/writer.h"
 #include "server/experiment.h"
 #include "server/robot_registry.h"
 #include "server/udp_endpoint.h"
@@ -23,6 +24,11 @@ struct HubConfig {
   double time_scale = 1;               // experiment seconds per wall second
   std::size_t max_robots = 256;
   bool verbose = true;                 // lifecycle lines on stderr
+  db::Writer* store = nullptr;         // where experiments are recorded (none: not recorded)
+  // A connection of its own for creating experiments, which assigns their ids. Creating
+  // is the one synchronous write, and it happens only while no experiment runs.
+  db::Store* catalog = nullptr;
+  int first_experiment_id = 1;         // without a store
 };
 
 // An API answer: an HTTP status and a JSON body.
@@ -42,7 +48,9 @@ class Hub {
 
   ApiReply robots() const;
   ApiReply create_experiment(const std::string& scenario_text, bool auto_start = false);
-  ApiReply create_experiment(sim::Scenario scenario, bool auto_start);
+  ApiReply create_experiment(sim::Scenario scenario, bool auto_start, const std::string& text = "");
+  // Whether the hub holds experiment `id` (the current server's experiments).
+  bool has_experiment(int id) const { return find(id) != nullptr; }
   ApiReply start_experiment(int id);
   ApiReply stop_experiment(int id);
   ApiReply estop();
@@ -82,6 +90,14 @@ class Hub {
   Experiment* active();  // the running experiment, or else the newest created one
   void event(const Experiment* e, const std::string& agent, const std::string& kind,
              const nlohmann::json& detail = {});
+  // The active experiment if robot `name` plays in it.
+  Experiment* experiment_of(const std::string& name);
+  void record(db::Record r);
+  void record_agents(const Experiment& e);
+  void record_sample(const Experiment& e, const std::string& agent, std::uint32_t seq,
+                     const protocol::State& s);
+  void note_state_change(const Experiment& e, const std::string& agent, RobotLink& link,
+                         const protocol::State& s);
 
   boost::asio::io_context& io_;
   HubConfig cfg_;
@@ -93,6 +109,8 @@ class Hub {
   int active_id_ = 0;
   std::vector<Pending> pending_;
   std::uint64_t rejected_ = 0;
+  std::int64_t reference_seq_ = 0;
+  std::map<std::uint32_t, std::pair<double, std::uint32_t>> overrun_events_;  // robot → (t, total)
   std::function<void()> shutdown_done_;
   std::int64_t shutdown_deadline_ns_ = 0;
 };

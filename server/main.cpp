@@ -4,9 +4,12 @@
 #include <boost/asio/signal_set.hpp>
 #include <charconv>
 #include <cstdio>
+#include <memory>
 #include <optional>
 #include <string>
 
+#include "db/store.h"
+#include "db/writer.h"
 #include "server/api.h"
 #include "server/http_server.h"
 #include "server/hub.h"
@@ -19,10 +22,11 @@ using namespace testbed;
 
 constexpr const char* kUsage =
     "usage: testbed-server [--bind 127.0.0.1] [--udp-port 47800] [--http-port 8080]\n"
-    "                      [--time-scale S] [--run SCENARIO.json] [--quiet]\n"
+    "                      [--time-scale S] [--run SCENARIO.json] [--db FILE] [--quiet]\n"
     "  Port 0 picks a free port; the ports taken are printed on stdout.\n"
     "  --time-scale S runs experiments S times faster than wall time (simulated plants only).\n"
     "  --run FILE creates the experiment and starts it once every daemon it names is connected.\n"
+    "  --db FILE records every experiment (default testbed.db in the working directory).\n"
     "  Exit codes: 0 stopped by SIGINT/SIGTERM, 1 runtime failure, 2 bad usage.\n";
 
 struct Options {
@@ -30,6 +34,7 @@ struct Options {
   int udp_port = 47800, http_port = 8080;
   double time_scale = 1;
   std::string run;
+  std::string db = "testbed.db";
   bool quiet = false;
 };
 
@@ -64,6 +69,7 @@ Options parse(int argc, char** argv) {
         throw UsageError("--time-scale: expected a number in (0, 1000] (got '" + v + "')");
       o.time_scale = s;
     } else if (a == "--run") o.run = value();
+    else if (a == "--db") o.db = value();
     else if (a == "--quiet") o.quiet = true;
     else if (a == "-h" || a == "--help") throw UsageError("");
     else throw UsageError("unknown option '" + a + "'");
@@ -93,12 +99,33 @@ int main(int argc, char** argv) {
     return 2;
   }
 
+  // The store: experiments a dead server left running are aborted now; the writer
+  // thread records everything from here on.
+  std::unique_ptr<db::Writer> writer;
+  std::optional<db::Store> catalog;
+  try {
+    catalog.emplace(db::Store::open(o.db));
+    const int aborted = catalog->mark_unfinished_aborted(server::unix_now());
+    if (!o.quiet)
+      std::fprintf(stderr, "testbed-server: store %s: %lld experiments%s\n", o.db.c_str(),
+                   static_cast<long long>(catalog->count_experiments()),
+                   aborted ? (", " + std::to_string(aborted) +
+                              " left unfinished by a previous server marked aborted").c_str()
+                           : "");
+    writer = std::make_unique<db::Writer>(o.db);
+  } catch (const db::DbError& e) {
+    std::fprintf(stderr, "testbed-server: --db %s: %s\n", o.db.c_str(), e.what());
+    return 1;
+  }
+
   asio::io_context io;
   const auto addr = asio::ip::make_address(o.bind);
   server::HubConfig hc;
   hc.udp = {addr, static_cast<unsigned short>(o.udp_port)};
   hc.time_scale = o.time_scale;
   hc.verbose = !o.quiet;
+  hc.store = writer.get();
+  hc.catalog = &*catalog;
   std::optional<server::Hub> hub;
   server::Router router;
   std::optional<server::HttpServer> http;
@@ -129,5 +156,6 @@ int main(int argc, char** argv) {
     });
   });
   io.run();
+  writer.reset();  // commits what is queued
   return 0;
 }

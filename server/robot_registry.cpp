@@ -10,8 +10,9 @@ void InputLatency::sent(std::uint32_t seq, std::int64_t ns) { sent_[seq % kSent]
 void InputLatency::used(std::uint32_t seq, std::int64_t ns) {
   if (seq == 0 || seq == last_used_) return;
   last_used_ = seq;
-  const auto& [s, t] = sent_[seq % kSent];
+  auto& [s, t] = sent_[seq % kSent];
   if (s != seq) return;
+  s = 0;  // only the first STATE that used it counts (not a reordered later one)
   samples_[n_ % kSamples] = static_cast<double>(ns - t) / 1e3;
   ++n_;
 }

@@ -8,23 +8,29 @@
 #include <fstream>
 #include <iostream>
 #include <optional>
+#include <sstream>
 #include <string>
 
 #include "sim/outputs.h"
+#include "db/store.h"
 #include "sim/scenario.h"
+#include "sim/sim_recorder.h"
 #include "sim/simulator.h"
 #include "sim/svg_plot.h"
 
 namespace {
 
 constexpr const char* kUsage =
-    "usage: testbed-sim SCENARIO.json --out DIR [--plot] [--quiet]\n"
+    "usage: testbed-sim SCENARIO.json --out DIR [--plot] [--db FILE] [--quiet]\n"
     "  Runs SCENARIO offline and writes DIR/samples.csv and DIR/summary.json;\n"
-    "  --plot also writes DIR/plot.svg. Exit codes: 0 ok, 1 run failed, 2 bad input.\n";
+    "  --plot also writes DIR/plot.svg; --db also records the run in the experiment store\n"
+    "  (kind offline), like the server's live runs. --out may be left out with --db.\n"
+    "  Exit codes: 0 ok, 1 run failed, 2 bad input.\n";
 
 struct Options {
   std::string scenario;
   std::string out;
+  std::string db;
   bool plot = false;
   bool quiet = false;
 };
@@ -45,6 +51,9 @@ std::optional<Options> parse_args(int argc, char** argv, int& exit_code) {
     } else if (a == "--out") {
       if (++i >= argc) return exit_code = usage_error("--out needs a directory"), std::nullopt;
       o.out = argv[i];
+    } else if (a == "--db") {
+      if (++i >= argc) return exit_code = usage_error("--db needs a file"), std::nullopt;
+      o.db = argv[i];
     } else if (a == "--plot") {
       o.plot = true;
     } else if (a == "--quiet") {
@@ -58,7 +67,9 @@ std::optional<Options> parse_args(int argc, char** argv, int& exit_code) {
     }
   }
   if (o.scenario.empty()) return exit_code = usage_error("no scenario given"), std::nullopt;
-  if (o.out.empty()) return exit_code = usage_error("--out DIR is required"), std::nullopt;
+  if (o.out.empty() && o.db.empty())
+    return exit_code = usage_error("--out DIR is required (or --db FILE)"), std::nullopt;
+  if (o.out.empty() && o.plot) return exit_code = usage_error("--plot needs --out DIR"), std::nullopt;
   return o;
 }
 
@@ -79,32 +90,52 @@ class ProgressBar {
   bool on_;
 };
 
+std::string read_file(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  std::stringstream ss;
+  ss << f.rdbuf();
+  return ss.str();
+}
+
 int run(const Options& o) {
   using namespace testbed::sim;
   const Scenario sc = load_scenario_file(o.scenario);  // throws ScenarioError
-  std::filesystem::create_directories(o.out);
-  const std::filesystem::path dir(o.out);
+  std::optional<std::filesystem::path> dir;
+  if (!o.out.empty()) {
+    std::filesystem::create_directories(o.out);
+    dir = o.out;
+  }
+  std::unique_ptr<SimRecorder> recorder;
+  if (!o.db.empty()) recorder = std::make_unique<SimRecorder>(o.db, sc, read_file(o.scenario));
 
   Simulator sim(sc);
-  CsvSampleWriter csv((dir / "samples.csv").string(), sc);
+  std::optional<CsvSampleWriter> csv;
+  if (dir) csv.emplace((*dir / "samples.csv").string(), sc);
   std::unique_ptr<testbed::control::Trajectory> ref = make_trajectory(sc.reference);
   PlotCollector plot(sc, *ref);
   ProgressBar bar(!o.quiet && isatty(STDERR_FILENO));
   sim.run(
       [&](const AgentTick& k) {
-        csv.write(k);
+        if (csv) csv->write(k);
         if (o.plot) plot.add(k);
+        if (recorder) recorder->add(k, ref->sample(k.t));
       },
       [&](long done, long total) {
         bar.update(done, total, sim.time() - 1.0 / sc.control_rate, sc.duration);
       });
-  csv.close();
+  if (csv) csv->close();
 
   const nlohmann::json summary = make_summary(sc, sim.stats());
-  std::ofstream((dir / "summary.json").string()) << summary.dump(2) << "\n";
-  if (o.plot) {
-    std::ofstream svg((dir / "plot.svg").string());
+  if (dir) std::ofstream((*dir / "summary.json").string()) << summary.dump(2) << "\n";
+  if (dir && o.plot) {
+    std::ofstream svg((*dir / "plot.svg").string());
     write_svg_plot(svg, plot.data());
+  }
+  if (recorder) {
+    recorder->finish(summary);
+    if (!o.quiet)
+      std::fprintf(stderr, "  recorded as experiment %lld in %s\n",
+                   static_cast<long long>(recorder->id()), o.db.c_str());
   }
   if (!o.quiet) {
     for (const auto& a : summary["agents"])
@@ -126,6 +157,9 @@ int main(int argc, char** argv) {
   } catch (const testbed::sim::ScenarioError& e) {
     std::fprintf(stderr, "%s\n", e.what());
     return 2;
+  } catch (const testbed::db::DbError& e) {
+    std::fprintf(stderr, "testbed-sim: --db %s: %s\n", opts->db.c_str(), e.what());
+    return 1;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "testbed-sim: %s\n", e.what());
     return 1;

@@ -177,9 +177,11 @@ class Testbed {
   }
   const fs::path& dir() const { return dir_; }
 
-  // Starts the server on free ports; extra args appended.
-  void start_server(const std::vector<std::string>& extra = {}) {
-    std::vector<std::string> argv = {bin("testbed-server"), "--udp-port", "0", "--http-port", "0"};
+  // Starts the server on free ports (or the UDP port given, to restart it where its
+  // daemons look for it); extra args appended.
+  void start_server(const std::vector<std::string>& extra = {}, unsigned short udp_port = 0) {
+    std::vector<std::string> argv = {bin("testbed-server"), "--udp-port", std::to_string(udp_port), "--http-port", "0",
+                                     "--db", (dir_ / "testbed.db").string()};
     argv.insert(argv.end(), extra.begin(), extra.end());
     server_ = std::make_unique<Process>(argv, dir_, "server");
     const std::smatch m = server_->wait_for_output(std::regex(R"(UDP 127\.0\.0\.1:(\d+), HTTP http://127\.0\.0\.1:(\d+)/)"));

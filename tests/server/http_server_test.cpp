@@ -1,16 +1,23 @@
-// Tests server/http_server.*: the Router on its own, then a real HttpServer on loopback
-// (its io_context on a background thread) driven by a small Beast client.
+// Tests server/http_server.* and server/http_session.*: the Router on its own, then a real
+// HttpServer on loopback (its io_context on a background thread) driven by a small Beast
+// client: whole, async and streamed replies.
 #include "server/http_server.h"
 
 #include <gtest/gtest.h>
 
+#include <atomic>
 #include <boost/asio/post.hpp>
+#include <boost/asio/read.hpp>
+#include <boost/asio/thread_pool.hpp>
 #include <boost/asio/write.hpp>
 #include <boost/beast/core.hpp>
 #include <boost/beast/http.hpp>
 #include <chrono>
+#include <condition_variable>
 #include <future>
+#include <mutex>
 #include <optional>
+#include <set>
 #include <stdexcept>
 #include <string>
 #include <thread>
@@ -57,6 +64,9 @@ Router make_router() {
   });
   router.add("GET", "/api/throw",
              [](const HttpRequest&) -> HttpResponse { throw std::runtime_error("boom"); });
+  router.add("PATCH", "/api/robots/{id}", [](const HttpRequest& r) {
+    return json_response(200, {{"id", r.params.at("id")}, {"patch", json::parse(r.body)}});
+  });
   return router;
 }
 
@@ -156,6 +166,82 @@ TEST(RouterTest, RejectsMalformedPatterns) {
   EXPECT_NO_THROW(router.add("GET", "/api/{id}/x", ok));
 }
 
+TEST(RouterTest, PatchIsRoutedAndListedInAllow) {
+  const Router router = make_router();
+  HttpRequest r = request("PATCH", "/api/robots/4");
+  r.body = R"({"name": "r4"})";
+  EXPECT_EQ(body_of(router.dispatch(r)), json({{"id", "4"}, {"patch", {{"name", "r4"}}}}));
+  HttpRequest get = request("GET", "/api/robots/4");
+  const HttpResponse wrong = router.dispatch(get);
+  EXPECT_EQ(wrong.status, 405);
+  EXPECT_EQ(wrong.headers.at(0).second, "PATCH");
+}
+
+// Collects what dispatch_async replies.
+struct Replies {
+  std::vector<HttpResponse> got;
+  HttpReply reply() {
+    return [this](HttpResponse r) { got.push_back(std::move(r)); };
+  }
+};
+
+TEST(RouterAsyncTest, DispatchAsyncAnswersSyncRoutesAndRoutingErrorsAtOnce) {
+  const Router router = make_router();
+  Replies replies;
+  router.dispatch_async(request("GET", "/api/items/5"), replies.reply());
+  router.dispatch_async(request("GET", "/nowhere"), replies.reply());
+  router.dispatch_async(request("GET", "/api/throw"), replies.reply());
+  ASSERT_EQ(replies.got.size(), 3u);
+  EXPECT_EQ(body_of(replies.got[0]), json({{"id", "5"}}));
+  EXPECT_EQ(replies.got[1].status, 404);
+  EXPECT_EQ(body_of(replies.got[2]), json({{"error", "boom"}}));
+}
+
+TEST(RouterAsyncTest, AsyncHandlerGetsParamsAndItsSecondReplyIsIgnored) {
+  Router router;
+  HttpReply kept;
+  router.add_async("GET", "/a/{id}", [&kept](HttpRequest r, HttpReply reply) {
+    kept = reply;  // a copy shares the guard
+    reply(json_response(200, {{"id", r.params.at("id")}}));
+    reply(json_response(200, {{"again", true}}));
+  });
+  Replies replies;
+  router.dispatch_async(request("GET", "/a/x"), replies.reply());
+  kept(json_response(200, {{"later", true}}));
+  ASSERT_EQ(replies.got.size(), 1u);
+  EXPECT_EQ(body_of(replies.got[0]), json({{"id", "x"}}));
+}
+
+TEST(RouterAsyncTest, AsyncHandlerExceptionIs500UnlessItHadReplied) {
+  Router router;
+  router.add_async("GET", "/throw",
+                   [](HttpRequest, HttpReply) { throw std::runtime_error("async boom"); });
+  router.add_async("GET", "/reply-then-throw", [](HttpRequest, HttpReply reply) {
+    reply(json_response(201, {}));
+    throw std::runtime_error("late");
+  });
+  Replies replies;
+  router.dispatch_async(request("GET", "/throw"), replies.reply());
+  router.dispatch_async(request("GET", "/reply-then-throw"), replies.reply());
+  ASSERT_EQ(replies.got.size(), 2u);
+  EXPECT_EQ(replies.got[0].status, 500);
+  EXPECT_EQ(body_of(replies.got[0]), json({{"error", "async boom"}}));
+  EXPECT_EQ(replies.got[1].status, 201);
+}
+
+TEST(RouterAsyncTest, SyncDispatchOfAnAsyncRouteIs500) {
+  Router router;
+  router.add_async("GET", "/a",
+                   [](HttpRequest, HttpReply reply) { reply(json_response(200, {})); });
+  HttpRequest r = request("GET", "/a");
+  const HttpResponse response = router.dispatch(r);
+  EXPECT_EQ(response.status, 500);
+  EXPECT_NE(body_of(response)["error"].get<std::string>().find("dispatch_async"),
+            std::string::npos);
+  EXPECT_THROW(router.add_async("GET", "/b", AsyncHandler{}), std::invalid_argument);
+  EXPECT_THROW(router.add_async("GET", "b", [](HttpRequest, HttpReply) {}), std::invalid_argument);
+}
+
 // ---- a synchronous client with a timeout on every operation ---------------------------
 
 struct Reply {
@@ -196,6 +282,12 @@ class Client {
 
   Reply get(const std::string& target) { return send(http::verb::get, target); }
 
+  // Reads exactly n bytes, whatever they are.
+  error_code read_bytes(std::size_t n) {
+    std::string bytes(n, '\0');
+    return run([&](auto handler) { asio::async_read(stream_, asio::buffer(bytes), handler); });
+  }
+
   error_code connect_ec;
 
  private:
@@ -221,11 +313,30 @@ bool closed_by_server(const error_code& ec) {
 
 // ---- a server on loopback -------------------------------------------------------------
 
+// The n-th byte of a generated body: a period coprime with the piece size, so a lost,
+// repeated or reordered piece shows.
+char byte_at(std::size_t i) { return static_cast<char>(i % 251); }
+
+std::string generated(std::size_t size) {
+  std::string bytes(size, '\0');
+  for (std::size_t i = 0; i < size; ++i) bytes[i] = byte_at(i);
+  return bytes;
+}
+
+std::size_t query_number(const HttpRequest& r, const std::string& key, std::size_t otherwise) {
+  const auto it = r.query.find(key);
+  return it == r.query.end() ? otherwise : std::stoull(it->second);
+}
+
 class HttpServerTest : public ::testing::Test {
  protected:
-  void start(HttpLimits limits = {}) {
-    server_.emplace(io_, tcp::endpoint(asio::ip::make_address("127.0.0.1"), 0), make_router(),
-                    limits);
+  // With `with_workers`, generators run on a pool of two threads.
+  void start(HttpLimits limits = {}, bool with_workers = false) {
+    Router router = make_router();
+    add_fixture_routes(router);
+    if (with_workers) workers_.emplace(2);
+    server_.emplace(io_, tcp::endpoint(asio::ip::make_address("127.0.0.1"), 0), router, limits,
+                    workers_ ? &*workers_ : nullptr);
     server_->start();
     std::promise<void> done;
     done_ = done.get_future();
@@ -239,7 +350,84 @@ class HttpServerTest : public ::testing::Test {
     });
   }
 
-  void TearDown() override { stop_and_join(); }
+  // The pools post back to io_, so they are joined after run() returned, before io_ goes.
+  void TearDown() override {
+    stop_and_join();
+    replier_.join();
+    if (workers_) workers_->join();
+  }
+
+  // GET /api/async/{id}: replies from the replier thread. GET /api/held: keeps the reply
+  // for the test. GET /api/async-throw: throws before replying. GET /api/stream?size=&
+  // chunk=&throw_at=: a generated body in pieces; its second call yields an empty piece and
+  // its call number throw_at (1-based) throws.
+  void add_fixture_routes(Router& router) {
+    router.add_async("GET", "/api/async/{id}", [this](HttpRequest r, HttpReply reply) {
+      asio::post(replier_, [id = r.params.at("id"), reply] {
+        reply(json_response(200, {{"id", id}}));
+      });
+    });
+    router.add_async("GET", "/api/held", [this](HttpRequest, HttpReply reply) {
+      const std::lock_guard lock(mutex_);
+      held_ = std::move(reply);
+      changed_.notify_all();
+    });
+    router.add_async("GET", "/api/async-throw",
+                     [](HttpRequest, HttpReply) { throw std::runtime_error("async boom"); });
+    router.add("GET", "/api/stream", [this](const HttpRequest& r) {
+      HttpResponse response;
+      response.content_type = "application/octet-stream";
+      response.stream = generator(query_number(r, "size", 0), query_number(r, "chunk", 64 << 10),
+                                  query_number(r, "throw_at", 0));
+      return response;
+    });
+  }
+
+  std::function<bool(std::string&)> generator(std::size_t size, std::size_t chunk,
+                                              std::size_t throw_at) {
+    return [this, size, chunk, throw_at, offset = std::size_t{0}, calls = std::size_t{0},
+            token = token_](std::string& out) mutable {
+      ++calls;
+      ++generator_calls_;
+      {
+        const std::lock_guard lock(mutex_);
+        generator_threads_.insert(std::this_thread::get_id());
+      }
+      if (calls == throw_at) throw std::runtime_error("generator failed");
+      if (calls == 2) return true;  // an empty piece is allowed
+      const std::size_t n = std::min(chunk, size - offset);
+      for (std::size_t i = offset; i < offset + n; ++i) out += byte_at(i);
+      offset += n;
+      return offset < size;  // the last call still delivers its piece
+    };
+  }
+
+  // Waits for the next reply kept by GET /api/held.
+  HttpReply take_held() {
+    std::unique_lock lock(mutex_);
+    if (!changed_.wait_for(lock, kHangGuard, [this] { return bool(held_); }))
+      throw std::runtime_error("the held route was not called");
+    return std::exchange(held_, nullptr);
+  }
+
+  std::set<std::thread::id> generator_threads() {
+    const std::lock_guard lock(mutex_);
+    return generator_threads_;
+  }
+
+  // Polls `done` on the test thread; the deadline is a hang guard only.
+  template <class Predicate>
+  static bool eventually(Predicate done) {
+    const auto deadline = std::chrono::steady_clock::now() + kHangGuard;
+    while (!done()) {
+      if (std::chrono::steady_clock::now() > deadline) return false;
+      std::this_thread::sleep_for(5ms);
+    }
+    return true;
+  }
+
+  // Every generator holds a copy of token_: one owner left means all were destroyed.
+  bool generators_released() const { return token_.use_count() == 1; }
 
   // Stops the server on its thread; run() must then return by itself.
   void stop_and_join() {
@@ -264,12 +452,8 @@ class HttpServerTest : public ::testing::Test {
 
   // Polls until the server has `n` open sessions; the deadline is a hang guard only.
   bool wait_for_open_sessions(std::size_t n) {
-    const auto deadline = std::chrono::steady_clock::now() + kHangGuard;
-    while (on_io_thread([this] { return server_->open_sessions(); }) != n) {
-      if (std::chrono::steady_clock::now() > deadline) return false;
-      std::this_thread::sleep_for(5ms);
-    }
-    return true;
+    const auto open = [this] { return server_->open_sessions(); };
+    return eventually([&] { return on_io_thread(open) == n; });
   }
 
   void expect_still_serving() {
@@ -282,9 +466,18 @@ class HttpServerTest : public ::testing::Test {
   std::uint16_t port() const { return server_->port(); }
 
   asio::io_context io_;
+  std::optional<asio::thread_pool> workers_;
+  asio::thread_pool replier_{1};  // where /api/async replies come from
   std::optional<HttpServer> server_;
   std::future<void> done_;
   std::thread thread_;
+
+  std::mutex mutex_;  // guards held_ and generator_threads_
+  std::condition_variable changed_;
+  HttpReply held_;
+  std::set<std::thread::id> generator_threads_;
+  std::atomic<std::size_t> generator_calls_{0};
+  const std::shared_ptr<int> token_ = std::make_shared<int>(0);
 };
 
 TEST_F(HttpServerTest, PingReturnsJsonWithStandardHeaders) {
@@ -473,6 +666,226 @@ TEST_F(HttpServerTest, BindingAPortInUseThrows) {
   asio::io_context other;
   const tcp::endpoint taken(asio::ip::make_address("127.0.0.1"), port());
   EXPECT_THROW(HttpServer(other, taken, make_router()), boost::system::system_error);
+}
+
+TEST_F(HttpServerTest, PatchIsRouted) {
+  start();
+  Client client(port());
+  const Reply r = client.send(http::verb::patch, "/api/robots/3", R"({"speed": 0.5})",
+                              {{"Content-Type", "application/json"}});
+  ASSERT_FALSE(r.ec) << r.ec.message();
+  EXPECT_EQ(r.res.result_int(), 200u);
+  EXPECT_EQ(r.body(), json({{"id", "3"}, {"patch", {{"speed", 0.5}}}}));
+}
+
+// ---- Expect: 100-continue -------------------------------------------------------------
+
+TEST_F(HttpServerTest, ExpectContinueIsAnsweredBeforeTheBodyIsSent) {
+  start();
+  Client client(port());
+  const std::string body = R"({"big": true})";
+  ASSERT_FALSE(client.write_raw("POST /api/echo HTTP/1.1\r\nHost: x\r\nContent-Length: " +
+                                std::to_string(body.size()) + "\r\nExpect: 100-continue\r\n\r\n"));
+  const Reply go_on = client.read();  // would hang (to kHangGuard) without the 100
+  ASSERT_FALSE(go_on.ec) << go_on.ec.message();
+  EXPECT_EQ(go_on.res.result(), http::status::continue_);
+  ASSERT_FALSE(client.write_raw(body));
+  const Reply r = client.read();
+  ASSERT_FALSE(r.ec) << r.ec.message();
+  EXPECT_EQ(r.res.result_int(), 200u);
+  EXPECT_EQ(r.body(), json({{"big", true}}));
+  EXPECT_EQ(client.get("/api/ping").res.result_int(), 200u);  // and the connection goes on
+}
+
+TEST_F(HttpServerTest, ExpectContinueWithABodyAboveTheLimitIs413WithoutContinue) {
+  HttpLimits limits;
+  limits.max_body = 16;
+  start(limits);
+  Client client(port());
+  ASSERT_FALSE(
+      client.write_raw("POST /api/echo HTTP/1.1\r\nHost: x\r\nContent-Length: 1000\r\n"
+                       "Expect: 100-continue\r\n\r\n"));
+  const Reply r = client.read();
+  ASSERT_FALSE(r.ec) << r.ec.message();
+  EXPECT_EQ(r.res.result_int(), 413u);
+  EXPECT_TRUE(closed_by_server(client.read().ec));
+}
+
+// ---- async handlers -------------------------------------------------------------------
+
+TEST_F(HttpServerTest, AsyncReplyFromAnotherThreadArrives) {
+  start();
+  Client client(port());
+  const Reply r = client.get("/api/async/7");
+  ASSERT_FALSE(r.ec) << r.ec.message();
+  EXPECT_EQ(r.res.result_int(), 200u);
+  EXPECT_EQ(r.body(), json({{"id", "7"}}));
+  EXPECT_EQ(r.header(http::field::content_length), std::to_string(r.res.body().size()));
+}
+
+TEST_F(HttpServerTest, AsyncAndSyncRepliesKeepTheOrderOfPipelinedRequests) {
+  start();
+  Client client(port());
+  ASSERT_FALSE(
+      client.write_raw("GET /api/async/1 HTTP/1.1\r\nHost: x\r\n\r\n"
+                       "GET /api/items/2 HTTP/1.1\r\nHost: x\r\n\r\n"
+                       "GET /api/async/3 HTTP/1.1\r\nHost: x\r\n\r\n"));
+  EXPECT_EQ(client.read().body(), json({{"id", "1"}}));
+  EXPECT_EQ(client.read().body(), json({{"id", "2"}}));
+  EXPECT_EQ(client.read().body(), json({{"id", "3"}}));
+  const Reply fourth = client.get("/api/async/4");
+  EXPECT_EQ(fourth.body(), json({{"id", "4"}}));
+  EXPECT_TRUE(fourth.res.keep_alive());
+  EXPECT_EQ(on_io_thread([this] { return server_->open_sessions(); }), 1u);
+}
+
+TEST_F(HttpServerTest, SecondCallOfAReplyIsIgnored) {
+  start();
+  Client client(port());
+  ASSERT_FALSE(client.write_raw("GET /api/held HTTP/1.1\r\nHost: x\r\n\r\n"));
+  const HttpReply reply = take_held();
+  std::thread first([&] { reply(json_response(200, {{"n", 1}})); });
+  first.join();
+  const Reply r = client.read();
+  ASSERT_FALSE(r.ec) << r.ec.message();
+  EXPECT_EQ(r.body(), json({{"n", 1}}));
+  std::thread second([&] { reply(json_response(200, {{"n", 2}})); });
+  second.join();
+  EXPECT_EQ(client.get("/api/ping").body(), json({{"pong", true}}));  // not {"n": 2}
+}
+
+TEST_F(HttpServerTest, ReplyNeverCalledIs500AfterTheTimeoutAndLeaksNothing) {
+  HttpLimits limits;
+  limits.idle_timeout_s = 1;
+  start(limits);
+  Client client(port());
+  ASSERT_FALSE(client.write_raw("GET /api/held HTTP/1.1\r\nHost: x\r\n\r\n"));
+  const HttpReply reply = take_held();  // kept, never called in time
+  const Reply r = client.read();
+  ASSERT_FALSE(r.ec) << r.ec.message();
+  EXPECT_EQ(r.res.result_int(), 500u);
+  EXPECT_TRUE(r.body().contains("error"));
+  EXPECT_FALSE(r.res.keep_alive());
+  EXPECT_TRUE(closed_by_server(client.read().ec));
+  EXPECT_TRUE(wait_for_open_sessions(0));  // the kept reply does not hold the session
+  reply(json_response(200, {}));           // too late: dropped
+  expect_still_serving();
+}
+
+TEST_F(HttpServerTest, AsyncHandlerExceptionIs500AndTheConnectionStaysUsable) {
+  start();
+  Client client(port());
+  const Reply r = client.get("/api/async-throw");
+  ASSERT_FALSE(r.ec) << r.ec.message();
+  EXPECT_EQ(r.res.result_int(), 500u);
+  EXPECT_EQ(r.body(), json({{"error", "async boom"}}));
+  EXPECT_EQ(client.get("/api/async/5").body(), json({{"id", "5"}}));
+}
+
+// ---- streamed bodies ------------------------------------------------------------------
+
+TEST_F(HttpServerTest, StreamedBodyArrivesCompleteAndInOrderWithChunkedEncoding) {
+  start({}, true);
+  Client client(port());
+  constexpr std::size_t kSize = 5 << 20;
+  const Reply r = client.get("/api/stream?size=" + std::to_string(kSize) + "&chunk=65536");
+  ASSERT_FALSE(r.ec) << r.ec.message();
+  EXPECT_EQ(r.res.result_int(), 200u);
+  EXPECT_TRUE(r.res.chunked());
+  EXPECT_EQ(r.header(http::field::content_length), "");
+  EXPECT_EQ(r.header(http::field::content_type), "application/octet-stream");
+  ASSERT_EQ(r.res.body().size(), kSize);
+  // Not EXPECT_EQ: no 5 MiB diff on failure.
+  EXPECT_TRUE(r.res.body() == generated(kSize));
+  EXPECT_EQ(generator_calls_.load(), kSize / 65536 + 1);  // + the empty second piece
+  EXPECT_TRUE(eventually([this] { return generators_released(); }));
+  EXPECT_EQ(client.get("/api/ping").res.result_int(), 200u);  // keep-alive after the stream
+}
+
+TEST_F(HttpServerTest, GeneratorRunsOnTheWorkerPool) {
+  start({}, true);
+  Client client(port());
+  ASSERT_EQ(client.get("/api/stream?size=300000&chunk=1000").res.body().size(), 300000u);
+  const std::set<std::thread::id> threads = generator_threads();
+  ASSERT_FALSE(threads.empty());
+  EXPECT_EQ(threads.count(thread_.get_id()), 0u);
+  EXPECT_EQ(threads.count(std::this_thread::get_id()), 0u);
+}
+
+TEST_F(HttpServerTest, WithoutWorkersTheGeneratorRunsOnTheIoThread) {
+  start();
+  Client client(port());
+  const Reply r = client.get("/api/stream?size=1000&chunk=100");
+  ASSERT_FALSE(r.ec) << r.ec.message();
+  EXPECT_EQ(r.res.body(), generated(1000));
+  EXPECT_EQ(generator_threads(), std::set<std::thread::id>{thread_.get_id()});
+}
+
+TEST_F(HttpServerTest, EmptyStreamedBodyIsJustTheLastChunk) {
+  start({}, true);
+  Client client(port());
+  const Reply r = client.get("/api/stream?size=0");
+  ASSERT_FALSE(r.ec) << r.ec.message();
+  EXPECT_TRUE(r.res.chunked());
+  EXPECT_EQ(r.res.body(), "");
+}
+
+TEST_F(HttpServerTest, StreamedBodyToAnHttp10ClientEndsWithTheConnection) {
+  start({}, true);
+  Client client(port());
+  ASSERT_FALSE(client.write_raw("GET /api/stream?size=200000 HTTP/1.0\r\n\r\n"));
+  const Reply r = client.read();
+  ASSERT_FALSE(r.ec) << r.ec.message();
+  EXPECT_FALSE(r.res.chunked());
+  EXPECT_EQ(r.header(http::field::content_length), "");
+  EXPECT_TRUE(r.res.body() == generated(200000));  // complete: the server closed after it
+}
+
+TEST_F(HttpServerTest, ClientClosingMidStreamStopsAndReleasesTheGenerator) {
+  start({}, true);
+  constexpr std::size_t kSize = std::size_t{1} << 30;  // 16384 pieces of 64 KiB
+  std::optional<Client> client(port());
+  ASSERT_FALSE(client->write_raw("GET /api/stream?size=" + std::to_string(kSize) +
+                                 " HTTP/1.1\r\nHost: x\r\n\r\n"));
+  ASSERT_FALSE(client->read_bytes(100000));
+  client.reset();  // with unread data: the server's next write fails
+  ASSERT_TRUE(eventually([this] { return generators_released(); }));
+  EXPECT_LT(generator_calls_.load(), kSize / 65536 / 4) << "the generator ran on after the close";
+  EXPECT_TRUE(wait_for_open_sessions(0));
+  expect_still_serving();
+}
+
+TEST_F(HttpServerTest, GeneratorThrowingAtOnceIs500) {
+  start({}, true);
+  Client client(port());
+  const Reply r = client.get("/api/stream?size=1000&throw_at=1");
+  ASSERT_FALSE(r.ec) << r.ec.message();
+  EXPECT_EQ(r.res.result_int(), 500u);
+  EXPECT_EQ(r.body(), json({{"error", "generator failed"}}));
+  EXPECT_TRUE(eventually([this] { return generators_released(); }));
+  EXPECT_EQ(client.get("/api/ping").res.result_int(), 200u);
+}
+
+TEST_F(HttpServerTest, GeneratorThrowingMidStreamClosesTheConnection) {
+  start({}, true);
+  Client client(port());
+  const Reply r = client.get("/api/stream?size=1000000&chunk=1000&throw_at=4");
+  // The server closed without the last chunk. (No second read: with Boost 1.74 an async
+  // read after one that saw end of file waits for its timeout.)
+  EXPECT_EQ(r.ec, http::error::partial_message) << r.ec.message();
+  EXPECT_EQ(r.res.result_int(), 200u);
+  EXPECT_TRUE(eventually([this] { return generators_released(); }));
+  expect_still_serving();
+}
+
+TEST_F(HttpServerTest, StopDuringAStreamReleasesTheGenerator) {
+  start({}, true);
+  Client client(port());
+  ASSERT_FALSE(client.write_raw("GET /api/stream?size=1073741824 HTTP/1.1\r\nHost: x\r\n\r\n"));
+  ASSERT_FALSE(client.read_bytes(1000));  // streaming; the client reads no more
+  stop_and_join();
+  workers_->join();
+  EXPECT_TRUE(generators_released());
 }
 
 TEST(HttpServerLimitsTest, RejectsZeroLimits) {

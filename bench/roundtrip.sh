@@ -1,0 +1,274 @@
+#!/usr/bin/env bash
+# Reference-to-state round trip on loopback (issue 3), against a bare UDP ping-pong
+# measured in the same command as the floor. Figures in docs/performance.md.
+#
+#   bench/roundtrip.sh            build if needed, then: the floor, 4 robots, 100 robots
+#
+# For each fleet size N: testbed-server on free ports runs a generated scenario (N agents
+# P1..PN, all following a circle reference; control 100 Hz, log 50 Hz, stream 50 Hz)
+# with --run, one `testbed-robot --fleet N --name-prefix P` plays it, and after the
+# experiment has run a while the script reads GET /api/robots twice, WINDOW_S seconds
+# apart, together with both processes' CPU time from /proc/PID/stat. Then it SIGTERMs
+# the server and the daemons and checks that nothing it started is left.
+#
+# Needs only what the build installs, bash and coreutils: HTTP goes through bash's
+# /dev/tcp and the JSON through bench-roundtrip-summary (nlohmann), so neither curl nor
+# python3 is needed. Network traffic stays on 127.0.0.1. Ends by itself in about a
+# minute; logs and the generated scenarios are in build/roundtrip/.
+# Environment: ROUNDTRIP_WINDOW_S (15), ROUNDTRIP_SETTLE_S (3), ROUNDTRIP_FLEETS ("4 100"),
+# ROUNDTRIP_BUILD=0 (skip the build and run the binaries in build/bin as they are).
+set -euo pipefail
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+BIN="$ROOT/build/bin"
+OUT="$ROOT/build/roundtrip"
+WINDOW_S="${ROUNDTRIP_WINDOW_S:-15}"
+SETTLE_S="${ROUNDTRIP_SETTLE_S:-3}"
+read -ra FLEETS <<<"${ROUNDTRIP_FLEETS:-4 100}"
+CLK_TCK="$(getconf CLK_TCK)"
+DEADLINE_S=150  # hard bound on the run after the build [s]
+CONTROL_RATE=100 LOG_RATE=50 STREAM_RATE=50  # [Hz]; the report rate is max(log_rate, 50) = 50 Hz
+
+say() { printf '\033[1m[roundtrip]\033[0m %s\n' "$*" >&2; }
+die() { printf '[roundtrip] error: %s\n' "$*" >&2; exit 1; }
+check_deadline() { [ "$SECONDS" -lt "$DEADLINE_S" ] || die "still running after ${DEADLINE_S} s: giving up"; }
+
+# ---------------------------------------------------------------- processes
+
+SERVER_PID="" ROBOTS_PID=""
+
+# True while PID runs (a zombie, exited but not yet waited for, does not count).
+alive() {
+  local s
+  s="$(cat "/proc/$1/stat" 2>/dev/null)" || return 1
+  s="${s##*) }"
+  [ "${s%% *}" != Z ]
+}
+
+# SIGTERM, up to 5 s to exit, then SIGKILL; the exit status in STOP_RC. Not in a
+# subshell: only this shell can wait for its children.
+stop_pid() {
+  local pid="$1" name="$2"
+  STOP_RC=0
+  [ -n "$pid" ] || return 0
+  if alive "$pid"; then
+    kill -TERM "$pid" 2>/dev/null || true
+    for _ in $(seq 50); do alive "$pid" || break; sleep 0.1; done
+    if alive "$pid"; then
+      say "$name ($pid) did not exit 5 s after SIGTERM: SIGKILL"
+      kill -KILL "$pid" 2>/dev/null || true
+    fi
+  fi
+  wait "$pid" 2>/dev/null || STOP_RC=$?
+}
+
+# Processes of ours still there: children of this shell named testbed-*.
+leftovers() {
+  local f s comm ppid
+  for f in /proc/[0-9]*/stat; do
+    s="$(cat "$f" 2>/dev/null)" || continue
+    comm="${s#*(}" comm="${comm%)*}"
+    s="${s##*) }"; read -r _ ppid _ <<<"$s"
+    [ "$ppid" = "$$" ] && [[ "$comm" == testbed-* ]] && alive "${f//[^0-9]/}" && printf '%s(%s) ' "$comm" "${f//[^0-9]/}"
+  done
+  return 0
+}
+
+# Server first: it sends STOP and waits (at most 1 s) for the daemons' ACKs.
+# Exit statuses in STOP_RCS ("server/daemons").
+stop_all() {
+  local srv
+  stop_pid "$SERVER_PID" testbed-server; srv=$STOP_RC
+  stop_pid "$ROBOTS_PID" testbed-robot
+  STOP_RCS="$srv/$STOP_RC"
+  SERVER_PID="" ROBOTS_PID=""
+}
+
+cleanup() {
+  trap - EXIT INT TERM
+  stop_all
+  local left; left="$(leftovers)"
+  [ -z "$left" ] || { say "still running: $left(SIGKILL)"; for p in ${left//[^0-9 ]/}; do kill -KILL "$p" 2>/dev/null || true; done; }
+}
+trap cleanup EXIT
+trap 'exit 130' INT TERM
+
+# CPU time (user + system) of PID and all its threads [clock ticks].
+cpu_ticks() {
+  local s f
+  s="$(cat "/proc/$1/stat")"
+  s="${s##*) }"
+  read -ra f <<<"$s"
+  echo $((f[11] + f[12]))  # fields 14 (utime) and 15 (stime) of proc(5)
+}
+
+now_s() { echo "${EPOCHREALTIME/,/.}"; }
+
+# ---------------------------------------------------------------- HTTP and JSON
+
+# GET http://127.0.0.1:PORT/PATH through bash's /dev/tcp (HTTP/1.0: the server closes).
+http_get() {
+  timeout 5 bash -c 'exec 3<>"/dev/tcp/127.0.0.1/$0" && printf "GET %s HTTP/1.0\r\nHost: 127.0.0.1\r\n\r\n" "$1" >&3 && cat <&3' "$1" "$2"
+}
+
+# Snapshot of the fleet from GET /api/robots into the associative array named $2; the
+# response is kept in file $3 if given.
+snapshot() {
+  local port="$1" keep="${3:-/dev/null}" k v
+  local -n into="$2"
+  into=()
+  while IFS='=' read -r k v; do into[$k]="$v"; done < <(http_get "$port" /api/robots | tee "$keep" | "$BIN/bench-roundtrip-summary" --prefix P --period-us $((1000000 / CONTROL_RATE)))
+  [ "${#into[@]}" -gt 0 ] || die "GET /api/robots on port $port gave nothing readable"
+}
+
+calc() { awk "BEGIN { printf \"%.${2:-1}f\", $1 }"; }
+
+# ---------------------------------------------------------------- the scenario
+
+# N agents P1..PN on a 10-column grid 0.3 m apart around the circle's start, heading 0,
+# all following the circle reference itself (pure tracking, no compensation).
+write_scenario() {
+  awk -v n="$1" -v c="$CONTROL_RATE" -v l="$LOG_RATE" -v s="$STREAM_RATE" 'BEGIN {
+    printf "{\n  \"name\": \"roundtrip-%d\",\n  \"duration\": 120.0,\n", n
+    printf "  \"control_rate\": %d,\n  \"log_rate\": %d,\n  \"stream_rate\": %d,\n", c, l, s
+    printf "  \"gains\": {\"Ke\": 1.5, \"Kz\": 10.0, \"L\": 0.05},\n"
+    printf "  \"reference\": {\"type\": \"circle\", \"speed\": 0.5, \"turn_rate\": 0.1, \"start\": [0, 0, 0]},\n"
+    printf "  \"agents\": [\n"
+    for (i = 1; i <= n; ++i) {
+      x = -1.5 + 0.3 * ((i - 1) % 10); y = -1.5 + 0.3 * int((i - 1) / 10)
+      printf "    {\"id\": \"P%d\", \"robot\": \"agent%d\", \"leader\": \"reference\", \"start\": [%.2f, %.2f, 0], \"ly_comp\": \"none\"}%s\n",
+             i, 1 + (i - 1) % 2, x, y, (i < n ? "," : "")
+    }
+    printf "  ]\n}\n"
+  }'
+}
+
+# ---------------------------------------------------------------- one fleet
+
+# Runs N robots; leaves the results in the associative array FLEET_N (by name).
+run_fleet() {
+  local n="$1" dir="$OUT/fleet-$1" line udp http t_a t_b srv_a srv_b rob_a rob_b
+  mkdir -p "$dir"
+  write_scenario "$n" >"$dir/scenario.json"
+  "$BIN/testbed-server" --udp-port 0 --http-port 0 --run "$dir/scenario.json" \
+      >"$dir/server.out" 2>"$dir/server.log" &
+  SERVER_PID=$!
+  for _ in $(seq 100); do
+    line="$(grep -m1 '^testbed-server: UDP' "$dir/server.out" 2>/dev/null || true)"
+    [ -n "$line" ] && break
+    alive "$SERVER_PID" || { cat "$dir/server.log" >&2; die "testbed-server did not start"; }
+    sleep 0.05
+  done
+  [ -n "$line" ] || die "testbed-server printed no ports in 5 s"
+  udp="$(sed -E 's/.*UDP [0-9.]+:([0-9]+),.*/\1/' <<<"$line")"
+  http="$(sed -E 's#.*http://[0-9.]+:([0-9]+)/.*#\1#' <<<"$line")"
+  "$BIN/testbed-robot" --fleet "$n" --name-prefix P --server "127.0.0.1:$udp" --quiet \
+      >"$dir/robots.out" 2>"$dir/robots.log" &
+  ROBOTS_PID=$!
+  say "$n robots: server $SERVER_PID (UDP $udp, HTTP $http), daemons $ROBOTS_PID; waiting for all to run"
+
+  local -A a=() b=()
+  for _ in $(seq 150); do  # the experiment starts once all N daemons are assigned
+    check_deadline
+    alive "$ROBOTS_PID" || { cat "$dir/robots.log" >&2; die "testbed-robot exited"; }
+    snapshot "$http" a
+    [ "${a[running]}" = "$n" ] && break
+    sleep 0.2
+  done
+  [ "${a[running]}" = "$n" ] || die "$n robots: only ${a[running]} running after 30 s (see $dir/server.log)"
+  sleep "$SETTLE_S"
+  snapshot "$http" a "$dir/robots-start.http"; t_a="$(now_s)"; srv_a="$(cpu_ticks "$SERVER_PID")"; rob_a="$(cpu_ticks "$ROBOTS_PID")"
+  say "$n robots running; measuring for ${WINDOW_S} s"
+  sleep "$WINDOW_S"
+  snapshot "$http" b "$dir/robots-end.http"; t_b="$(now_s)"; srv_b="$(cpu_ticks "$SERVER_PID")"; rob_b="$(cpu_ticks "$ROBOTS_PID")"
+  check_deadline
+  [ "${b[running]}" = "$n" ] && [ "${b[connected]}" = "$n" ] ||
+    say "warning: at the end of the window only ${b[running]} of $n robots were running, ${b[connected]} connected"
+
+  stop_all
+  local left; left="$(leftovers)"
+  [ -z "$left" ] || die "left running after SIGTERM: $left"
+  say "$n robots: stopped (exit codes server/daemons: $STOP_RCS); nothing left running"
+
+  local dt; dt="$(calc "$t_b - $t_a" 3)"
+  declare -gA "FLEET_$n"
+  local -n r="FLEET_$n"
+  r=([p50]="${b[p50_median_us]}" [p50_min]="${b[p50_min_us]}" [p50_max]="${b[p50_max_us]}"
+     [p99]="${b[p99_median_us]}" [p99_max]="${b[p99_max_us]}" [samples]="${b[samples]}"
+     [srv_cpu]="$(calc "100 * ($srv_b - $srv_a) / $CLK_TCK / $dt")"
+     [rob_cpu]="$(calc "100 * ($rob_b - $rob_a) / $CLK_TCK / $dt")"
+     [rate]="$(calc "(${b[samples]} - ${a[samples]}) / $n / $dt")"
+     [states]="$(calc "(${b[states]} - ${a[states]}) / $n / $dt")"
+     [gaps]="$(calc "${b[sequence_gaps]} - ${a[sequence_gaps]}" 0)"
+     [overruns]="$(calc "${b[overruns]} - ${a[overruns]}" 0)"
+     [ticks]="$(calc "(${b[ticks]} - ${a[ticks]}) / $n / $dt")"
+     [rest]="${b[rest_p50_median_us]}" [rest_max]="${b[rest_p50_max_us]}" [sched]="${b[schedule]}"
+     [exec]="${b[exec_time_max_us]}" [rtt]="${b[rtt_median_us]}")
+}
+
+# ---------------------------------------------------------------- main
+
+json_field() { sed -E "s/.*\"$2\":([-0-9.e]+).*/\1/" <<<"$1"; }
+
+main() {
+  if [ "${1:-}" = -h ] || [ "${1:-}" = --help ]; then sed -n '2,20p' "$0" | sed 's/^# \{0,1\}//'; return; fi
+  [ $# -eq 0 ] || die "unknown argument '$1' (the knobs are environment variables: see --help)"
+  if [ "${ROUNDTRIP_BUILD:-1}" = 0 ]; then
+    say "ROUNDTRIP_BUILD=0: not building; using the binaries in $BIN as they are"
+  else
+    say "building (./testbed build)"
+    "$ROOT/testbed" build >&2 || die "the build failed (ROUNDTRIP_BUILD=0 runs the binaries already built)"
+  fi
+  SECONDS=0  # the deadline counts from here
+  for b in testbed-server testbed-robot bench-udp-pingpong bench-roundtrip-summary; do
+    [ -x "$BIN/$b" ] || die "$BIN/$b was not built (bench/ needs libbenchmark-dev: ./testbed build installs it)"
+  done
+  rm -rf "$OUT"; mkdir -p "$OUT"
+
+  say "floor: UDP ping-pong on 127.0.0.1, 148-byte datagrams"
+  local floor busy
+  floor="$(timeout 60 "$BIN/bench-udp-pingpong")" || die "bench-udp-pingpong failed"
+  busy="$(timeout 60 "$BIN/bench-udp-pingpong" --busy-poll)" || die "bench-udp-pingpong --busy-poll failed"
+  printf '%s\n%s\n' "$floor" "$busy" >"$OUT/pingpong.jsonl"
+  local f50 f99 b50 b99
+  f50="$(json_field "$floor" p50_us)" f99="$(json_field "$floor" p99_us)"
+  b50="$(json_field "$busy" p50_us)" b99="$(json_field "$busy" p99_us)"
+
+  for n in "${FLEETS[@]}"; do run_fleet "$n"; done
+
+  {
+    echo "Machine: $(nproc) cores, $(sed -n 's/^model name\s*: //p' /proc/cpuinfo | head -1), Linux $(uname -r)"
+    echo
+    echo "| run | p50 [µs] | p99 [µs] | p50 / floor | p99 / floor | samples | server CPU | daemon CPU |"
+    echo "|---|---|---|---|---|---|---|---|"
+    echo "| UDP ping-pong, blocking recv (floor) | $f50 | $f99 | 1 | 1 | $(json_field "$floor" round_trips) | — | — |"
+    echo "| UDP ping-pong, busy-poll | $b50 | $b99 | $(calc "$b50 / $f50" 2) | $(calc "$b99 / $f99" 2) | $(json_field "$busy" round_trips) | — | — |"
+    local -n r
+    for n in "${FLEETS[@]}"; do
+      unset -n r; local -n r="FLEET_$n"
+      echo "| $n robots, ${CONTROL_RATE} Hz | $(calc "${r[p50]}" 0) | $(calc "${r[p99]}" 0) (max $(calc "${r[p99_max]}" 0)) | $(calc "${r[p50]} / $f50" 0) | $(calc "${r[p99]} / $f99" 0) | ${r[samples]} | ${r[srv_cpu]} % | ${r[rob_cpu]} % |"
+    done
+    echo
+    echo "Fleet p50: the median over robots of each robot's p50; p99: the median of the robots' p99 (max in"
+    echo "brackets); samples: the server's count over the whole run. CPU: % of one core over the ${WINDOW_S} s"
+    echo "window (utime + stime from /proc/PID/stat). Busy-poll spins both threads: on 2 cores its p99 is"
+    echo "whatever else runs, so the floor is the blocking variant (the testbed's IO blocks too)."
+    echo
+    echo "Each robot's p50 split into whole control periods T = $((1000000 / CONTROL_RATE)) µs (schedule) and the rest:"
+    echo
+    echo "| run | robots by schedule of their p50 | rest of p50, median over robots [µs] | rest / floor p50 | rest, max over robots [µs] | p50 min–max over robots [µs] |"
+    echo "|---|---|---|---|---|---|"
+    for n in "${FLEETS[@]}"; do
+      unset -n r; local -n r="FLEET_$n"
+      echo "| $n robots | ${r[sched]} | $(calc "${r[rest]}" 0) | $(calc "${r[rest]} / $f50" 1) | $(calc "${r[rest_max]}" 0) | $(calc "${r[p50_min]}" 0)–$(calc "${r[p50_max]}" 0) |"
+    done
+    echo
+    echo "| run | round trips /robot/s | STATEs /robot/s | ticks /robot/s | overruns | STATE seq gaps | max tick exec [µs] | daemon PING RTT, median [µs] |"
+    echo "|---|---|---|---|---|---|---|---|"
+    for n in "${FLEETS[@]}"; do
+      unset -n r; local -n r="FLEET_$n"
+      echo "| $n robots | ${r[rate]} | ${r[states]} | ${r[ticks]} | ${r[overruns]} | ${r[gaps]} | $(calc "${r[exec]}" 1) | $(calc "${r[rtt]}" 0) |"
+    done
+  } | tee "$OUT/summary.md"
+}
+
+main "$@"

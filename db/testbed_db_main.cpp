@@ -1,0 +1,304 @@
+// testbed-db: query the experiment store without the server running.
+#include <unistd.h>
+
+#include <cmath>
+#include <cstdio>
+#include <ctime>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "db/export.h"
+#include "db/stats.h"
+#include "db/store.h"
+
+namespace {
+
+using nlohmann::json;
+using namespace testbed::db;
+
+constexpr const char* kUsage =
+    "usage: testbed-db [--db FILE] [--json] COMMAND ...\n"
+    "  list [--limit N] [--offset N]       experiments, newest first\n"
+    "  show ID                             one experiment: metadata, agents, events\n"
+    "  export ID [--agent A] [--format csv|json] [--out FILE]\n"
+    "                                      its samples (CSV columns of testbed-sim's samples.csv)\n"
+    "  stats ID                            per-agent error, settling, torque, latency, loss; min distance\n"
+    "  compare ID1 ID2                     two experiments' stats side by side\n"
+    "  note ID TEXT                        set its notes\n"
+    "  tag ID TAG                          add a tag\n"
+    "  --db FILE: the store (default testbed.db); --json: machine-readable output.\n"
+    "  Exit codes: 0 ok, 1 not found, 2 bad usage.\n";
+
+struct Usage : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+struct NotFound : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+std::int64_t to_id(const std::string& s) {
+  std::size_t n = 0;
+  long long v = 0;
+  try {
+    v = std::stoll(s, &n);
+  } catch (const std::exception&) {
+    n = 0;
+  }
+  if (n != s.size() || v <= 0) throw Usage("expected an experiment id (a positive whole number), got '" + s + "'");
+  return v;
+}
+
+std::string when(double unix_s) {
+  if (unix_s <= 0) return "-";
+  const auto t = static_cast<std::time_t>(unix_s);
+  std::tm tm{};
+  localtime_r(&t, &tm);
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%Y-%m-%d %H:%M:%S", &tm);
+  return buf;
+}
+
+json to_json(const ExperimentRecord& e) {
+  return {{"id", e.id}, {"name", e.name}, {"kind", e.kind}, {"status", e.status},
+          {"created", e.created}, {"started", e.started}, {"ended", e.ended},
+          {"duration", e.duration}, {"time_scale", e.time_scale}, {"stop_reason", e.stop_reason},
+          {"software_version", e.software_version}, {"git_commit", e.git_commit},
+          {"notes", e.notes}, {"tags", e.tags}};
+}
+
+ExperimentRecord must_get(const Store& s, std::int64_t id) {
+  auto e = s.experiment(id);
+  if (!e) throw NotFound("no experiment " + std::to_string(id));
+  return *e;
+}
+
+std::string fmt(const json& v, const char* f = "%.4g") {
+  if (v.is_null()) return "-";
+  if (v.is_number()) {
+    char buf[64];
+    std::snprintf(buf, sizeof buf, f, v.get<double>());
+    return buf;
+  }
+  if (v.is_boolean()) return v.get<bool>() ? "yes" : "no";
+  return v.is_string() ? v.get<std::string>() : v.dump();
+}
+
+int cmd_list(const Store& s, bool as_json, int limit, int offset) {
+  json out = json::array();
+  for (const ExperimentRecord& e : s.experiments(limit, offset)) {
+    json j = to_json(e);
+    j["agents"] = s.agents(e.id).size();
+    out.push_back(j);
+  }
+  if (as_json) return std::cout << out.dump(2) << "\n", 0;
+  std::printf("%5s  %-24s %-8s %-9s %-19s %9s %7s\n", "id", "name", "kind", "status", "started",
+              "duration", "agents");
+  for (const auto& j : out) {
+    // Experiment time covered: the scenario's duration if it ran to the end, else the
+    // wall time it ran times its time scale (offline runs always run to the end).
+    const bool to_end = j["status"] == "finished";
+    const double dur = to_end ? j["duration"].get<double>()
+                       : j["ended"].get<double>() > 0 && j["started"].get<double>() > 0
+                           ? (j["ended"].get<double>() - j["started"].get<double>()) * j["time_scale"].get<double>()
+                           : NAN;
+    std::printf("%5lld  %-24.24s %-8s %-9s %-19s %8ss %7d\n", j["id"].get<long long>(),
+                j["name"].get<std::string>().c_str(), j["kind"].get<std::string>().c_str(),
+                j["status"].get<std::string>().c_str(), when(j["started"].get<double>()).c_str(),
+                fmt(std::isfinite(dur) ? json(dur) : json(), "%.1f").c_str(), j["agents"].get<int>());
+  }
+  if (out.empty()) std::printf("(no experiments)\n");
+  return 0;
+}
+
+int cmd_show(const Store& s, bool as_json, std::int64_t id) {
+  const ExperimentRecord e = must_get(s, id);
+  json j = to_json(e);
+  j["scenario"] = json::parse(e.scenario, nullptr, false);
+  j["agents"] = json::array();
+  for (const AgentRecord& a : s.agents(id))
+    j["agents"].push_back({{"agent", a.agent}, {"daemon", a.daemon}, {"plant", a.plant}, {"robot", a.robot},
+                           {"leader", a.leader}, {"offset", {a.lx_off, a.ly_off}}, {"ly_comp", a.ly_comp},
+                           {"gains", json::parse(a.gains, nullptr, false)},
+                           {"params", json::parse(a.params, nullptr, false)},
+                           {"samples", s.count_samples(id, a.agent)}});
+  j["events"] = json::array();
+  for (const EventRecord& ev : s.events(id))
+    j["events"].push_back({{"t", ev.t}, {"agent", ev.agent ? json(*ev.agent) : json()}, {"kind", ev.kind},
+                           {"detail", json::parse(ev.detail, nullptr, false)}});
+  if (as_json) return std::cout << j.dump(2) << "\n", 0;
+  std::printf("experiment %lld: %s (%s, %s%s)\n", static_cast<long long>(id), e.name.c_str(), e.kind.c_str(),
+              e.status.c_str(), e.stop_reason.empty() ? "" : (", " + e.stop_reason).c_str());
+  std::printf("  created %s  started %s  ended %s  time scale %g\n", when(e.created).c_str(),
+              when(e.started).c_str(), when(e.ended).c_str(), e.time_scale);
+  std::printf("  software %s (%s)\n", e.software_version.c_str(), e.git_commit.c_str());
+  if (!e.tags.empty()) {
+    std::printf("  tags:");
+    for (const auto& t : e.tags) std::printf(" %s", t.c_str());
+    std::printf("\n");
+  }
+  if (!e.notes.empty()) std::printf("  notes: %s\n", e.notes.c_str());
+  std::printf("  %-10s %-10s %-9s %-10s %-8s %-14s %9s\n", "agent", "daemon", "plant", "leader", "ly_comp",
+              "offset [m]", "samples");
+  for (const auto& a : j["agents"])
+    std::printf("  %-10s %-10s %-9s %-10s %-8s %6.3f,%6.3f %9lld\n", a["agent"].get<std::string>().c_str(),
+                a["daemon"].get<std::string>().c_str(), a["plant"].get<std::string>().c_str(),
+                a["leader"].get<std::string>().c_str(), a["ly_comp"].get<std::string>().c_str(),
+                a["offset"][0].get<double>(), a["offset"][1].get<double>(), a["samples"].get<long long>());
+  std::printf("  events (%zu):\n", j["events"].size());
+  for (const auto& ev : j["events"]) {
+    std::string detail = ev["detail"].dump();
+    if (detail.size() > 100) detail = detail.substr(0, 97) + "...";
+    std::printf("    t=%8.3f  %-8s %-12s %s\n", ev["t"].get<double>(),
+                ev["agent"].is_null() ? "" : ev["agent"].get<std::string>().c_str(),
+                ev["kind"].get<std::string>().c_str(), detail.c_str());
+  }
+  return 0;
+}
+
+int cmd_export(const Store& s, std::int64_t id, const SampleFilter& f, ExportFormat format,
+               const std::string& out_path) {
+  must_get(s, id);
+  if (f.agent && s.count_samples(id, f.agent) == 0) {
+    bool known = false;
+    for (const AgentRecord& a : s.agents(id)) known |= a.agent == *f.agent;
+    if (!known) throw NotFound("experiment " + std::to_string(id) + " has no agent '" + *f.agent + "'");
+  }
+  std::ofstream file;
+  std::ostream* os = &std::cout;
+  if (!out_path.empty()) {
+    file.open(out_path, std::ios::binary);
+    if (!file) throw std::runtime_error("cannot write " + out_path);
+    os = &file;
+  }
+  SampleExporter ex(s.samples(id, f), format);
+  std::string chunk;
+  while (ex.next(chunk)) {
+    os->write(chunk.data(), static_cast<std::streamsize>(chunk.size()));
+    chunk.clear();
+  }
+  os->flush();
+  if (!out_path.empty()) std::fprintf(stderr, "testbed-db: %zu samples to %s\n", ex.rows(), out_path.c_str());
+  return 0;
+}
+
+void print_stats_rows(const json& agents, const json* other) {
+  const char* cols[][2] = {{"settling_time", "settle [s]"}, {"rms_error_after_settling", "RMS |e| [m]"},
+                           {"max_error_after_settling", "max |e| [m]"}, {"max_torque", "max |τ| [Nm]"},
+                           {"time_at_torque_limit", "at limit [s]"}, {"packet_loss_percent", "loss [%]"},
+                           {"input_latency_p50", "lat p50 [s]"}, {"input_latency_p99", "lat p99 [s]"},
+                           {"overruns", "overruns"}};
+  std::printf("  %-10s", "agent");
+  for (const auto& c : cols) std::printf(" %13s", c[1]);
+  std::printf("\n");
+  for (const auto& [name, a] : agents.items()) {
+    const json& row = other ? a["a"] : a;
+    std::printf("  %-10s", name.c_str());
+    for (const auto& c : cols) std::printf(" %13s", row.is_null() ? "-" : fmt(row[c[0]]).c_str());
+    std::printf("\n");
+    if (other) {
+      const json& r2 = a["b"];
+      std::printf("  %-10s", "  vs");
+      for (const auto& c : cols) std::printf(" %13s", r2.is_null() ? "-" : fmt(r2[c[0]]).c_str());
+      std::printf("\n");
+    }
+  }
+}
+
+int cmd_stats(const Store& s, bool as_json, std::int64_t id) {
+  must_get(s, id);
+  const json st = experiment_stats(s, id);
+  if (as_json) return std::cout << st.dump(2) << "\n", 0;
+  std::printf("experiment %lld: %s (%s)   min distance between robots: %s m %s\n",
+              static_cast<long long>(id), st["name"].get<std::string>().c_str(),
+              st["status"].get<std::string>().c_str(), fmt(st["min_distance"]).c_str(),
+              st["closest_pair"].is_null() ? "" : ("(" + st["closest_pair"][0].get<std::string>() + ", " +
+                                                   st["closest_pair"][1].get<std::string>() + ")").c_str());
+  print_stats_rows(st["agents"], nullptr);
+  return 0;
+}
+
+int cmd_compare(const Store& s, bool as_json, std::int64_t a, std::int64_t b) {
+  must_get(s, a);
+  must_get(s, b);
+  const json c = compare_stats(experiment_stats(s, a), experiment_stats(s, b));
+  if (as_json) return std::cout << c.dump(2) << "\n", 0;
+  std::printf("experiment %lld (%s) vs %lld (%s); min distance %s m vs %s m\n", static_cast<long long>(a),
+              c["a"]["name"].get<std::string>().c_str(), static_cast<long long>(b),
+              c["b"]["name"].get<std::string>().c_str(), fmt(c["a"]["min_distance"]).c_str(),
+              fmt(c["b"]["min_distance"]).c_str());
+  print_stats_rows(c["agents"], &c);
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::string db = "testbed.db", out_path;
+  bool as_json = false;
+  std::vector<std::string> args;
+  SampleFilter filter;
+  ExportFormat format = ExportFormat::kCsv;
+  int limit = 50, offset = 0;
+  try {
+    for (int i = 1; i < argc; ++i) {
+      const std::string a = argv[i];
+      auto value = [&]() -> std::string {
+        if (i + 1 >= argc) throw Usage(a + " needs a value");
+        return argv[++i];
+      };
+      if (a == "--db") db = value();
+      else if (a == "--json") as_json = true;
+      else if (a == "--agent") filter.agent = value();
+      else if (a == "--out") out_path = value();
+      else if (a == "--format") {
+        const std::string f = value();
+        if (!parse_export_format(f, format)) throw Usage("--format: expected csv or json, got '" + f + "'");
+      } else if (a == "--limit" || a == "--offset") {
+        const std::int64_t v = to_id(value());
+        (a == "--limit" ? limit : offset) = static_cast<int>(std::min<std::int64_t>(v, 1'000'000));
+      } else if (a == "-h" || a == "--help") {
+        std::fputs(kUsage, stdout);
+        return 0;
+      } else if (a.starts_with("--")) throw Usage("unknown option '" + a + "'");
+      else args.push_back(a);
+    }
+    if (args.empty()) throw Usage("no command given");
+    const std::string& cmd = args[0];
+    auto need = [&](std::size_t n) {
+      if (args.size() != n + 1) throw Usage(cmd + ": expected " + std::to_string(n) + " argument" + (n == 1 ? "" : "s"));
+    };
+    static const std::vector<std::string> known = {"list", "show", "export", "stats", "compare", "note", "tag"};
+    if (std::find(known.begin(), known.end(), cmd) == known.end()) throw Usage("unknown command '" + cmd + "'");
+    if (!std::filesystem::exists(db))
+      throw NotFound("no store at " + db + " (testbed-server --db or testbed-sim --db create one)");
+    const bool writes = cmd == "note" || cmd == "tag";
+    Store s = Store::open(db, writes ? Store::Mode::kReadWrite : Store::Mode::kReadOnly);
+    if (cmd == "list") return need(0), cmd_list(s, as_json, limit, offset);
+    if (cmd == "show") return need(1), cmd_show(s, as_json, to_id(args[1]));
+    if (cmd == "export") return need(1), cmd_export(s, to_id(args[1]), filter, format, out_path);
+    if (cmd == "stats") return need(1), cmd_stats(s, as_json, to_id(args[1]));
+    if (cmd == "compare") return need(2), cmd_compare(s, as_json, to_id(args[1]), to_id(args[2]));
+    if (cmd == "note") {
+      need(2);
+      if (!s.set_notes(to_id(args[1]), args[2])) throw NotFound("no experiment " + args[1]);
+      return 0;
+    }
+    need(2);
+    if (!s.add_tag(to_id(args[1]), args[2])) throw NotFound("no experiment " + args[1]);
+    return 0;
+  } catch (const Usage& e) {
+    std::fprintf(stderr, "testbed-db: %s\n%s", e.what(), kUsage);
+    return 2;
+  } catch (const NotFound& e) {
+    std::fprintf(stderr, "testbed-db: %s\n", e.what());
+    return 1;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "testbed-db: %s\n", e.what());
+    return 1;
+  }
+}

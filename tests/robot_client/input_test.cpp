@@ -1,0 +1,162 @@
+// Tests robot_client/input.*: extrapolate() of a REFERENCE (Taylor expansion) and of a
+// LEADER_STATE (the unicycle integrated at its reported rates) to the loop's time.
+#include "robot_client/input.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "control/trajectory.h"
+
+namespace testbed::robot {
+namespace {
+
+protocol::Reference to_reference(const control::ReferenceSample& s) {
+  const control::LeaderInfo li = control::leader_from_reference(s);
+  protocol::Reference r;
+  r.experiment = 1;
+  r.t = s.t;
+  r.p = {s.p.x(), s.p.y()};
+  r.dp = {s.dp.x(), s.dp.y()};
+  r.ddp = {s.ddp.x(), s.ddp.y()};
+  r.d3p = {s.d3p.x(), s.d3p.y()};
+  r.vd = li.vd, r.omegad = li.omegad;
+  r.vd_dot = li.vd_dot, r.omegad_dot = li.omegad_dot;
+  r.vd_ddot = li.vd_ddot, r.omegad_ddot = li.omegad_ddot;
+  return r;
+}
+
+InputSample reference_input(const protocol::Reference& r) {
+  InputSample in;
+  in.kind = InputKind::kReference;
+  in.experiment = r.experiment;
+  in.seq = 1;
+  in.reference = r;
+  return in;
+}
+
+InputSample leader_input(const protocol::LeaderState& l) {
+  InputSample in;
+  in.kind = InputKind::kLeader;
+  in.experiment = l.experiment;
+  in.seq = 1;
+  in.leader = l;
+  return in;
+}
+
+TEST(InputSample, TimeIsTheMessagesOwn) {
+  protocol::Reference r;
+  r.t = 2.5;
+  EXPECT_EQ(reference_input(r).t(), 2.5);
+  protocol::LeaderState l;
+  l.t = 4.25;
+  EXPECT_EQ(leader_input(l).t(), 4.25);
+}
+
+TEST(Extrapolate, CircleReferenceTwentyMillisecondsAheadMatchesTheCircle) {
+  // A tight circle (R = 0.5 m, ω = 1 rad/s) so that the higher-order terms matter.
+  const control::CircleTrajectory circle(0.5, 1.0, 0.2, -0.3, 0.7);
+  for (const double t0 : {0.0, 1.3, 17.9}) {
+    const InputSample in = reference_input(to_reference(circle.sample(t0)));
+    const double t = t0 + 0.02;
+    const control::LeaderInfo got = extrapolate(in, t);
+    const control::LeaderInfo want = control::leader_from_reference(circle.sample(t));
+    // The sample carries derivatives up to the third: the expansion is third order in p,
+    // second in ṗ, first in p̈, so the first terms left out are d⁴p Δ⁴/24, Δ³/6, Δ²/2
+    // with |d⁴p| = V ω³ = 0.5 m/s⁴ (3e-9 m, 7e-7 m/s, 1e-4 m/s²).
+    EXPECT_LT((got.p - want.p).norm(), 1e-8) << t0;
+    EXPECT_LT((got.dp - want.dp).norm(), 1e-6) << t0;
+    EXPECT_LT((got.ddp - want.ddp).norm(), 1.1e-4) << t0;
+    EXPECT_NEAR(got.vd, 0.5, 1e-6) << t0;
+    EXPECT_NEAR(got.omegad, 1.0, 2.5e-4) << t0;  // from ṗ and p̈: the p̈ error over V
+    // It really moved: 1 cm along the circle.
+    const Eigen::Vector2d from(in.reference.p[0], in.reference.p[1]);
+    EXPECT_NEAR((got.p - from).norm(), 0.01, 1e-5);
+  }
+}
+
+TEST(Extrapolate, PaperCircleReferenceIsExactToRoundOff) {
+  const control::CircleTrajectory circle(0.5, 0.1, 0, 0, 0);
+  const InputSample in = reference_input(to_reference(circle.sample(10.0)));
+  const control::LeaderInfo got = extrapolate(in, 10.02);
+  const control::ReferenceSample want = circle.sample(10.02);
+  EXPECT_LT((got.p - want.p).norm(), 1e-9);
+  EXPECT_LT((got.dp - want.dp).norm(), 1e-9);
+}
+
+TEST(Extrapolate, LeaderTurningAtConstantSpeedFollowsItsArc) {
+  protocol::LeaderState l;
+  l.experiment = 3, l.leader_id = 2, l.t = 8.0;
+  l.x = 1.5, l.y = -0.4, l.theta = 2.0;
+  l.v = 0.5, l.omega = 0.8, l.v_dot = 0, l.omega_dot = 0;
+  const InputSample in = leader_input(l);
+  for (const double d : {0.001, 0.02, 0.1, 0.25}) {
+    const control::LeaderInfo got = extrapolate(in, l.t + d);
+    const double th = l.theta + l.omega * d, rad = l.v / l.omega;
+    const double x = l.x + rad * (std::sin(th) - std::sin(l.theta));
+    const double y = l.y - rad * (std::cos(th) - std::cos(l.theta));
+    EXPECT_NEAR(got.p.x(), x, 1e-9) << d;
+    EXPECT_NEAR(got.p.y(), y, 1e-9) << d;
+    EXPECT_NEAR(got.dp.x(), l.v * std::cos(th), 1e-12) << d;
+    EXPECT_NEAR(got.dp.y(), l.v * std::sin(th), 1e-12) << d;
+    // p̈ = v ω (−sin θ, cos θ) at constant speed.
+    EXPECT_NEAR(got.ddp.x(), -l.v * l.omega * std::sin(th), 1e-12) << d;
+    EXPECT_NEAR(got.ddp.y(), l.v * l.omega * std::cos(th), 1e-12) << d;
+    EXPECT_DOUBLE_EQ(got.vd, l.v);
+    EXPECT_DOUBLE_EQ(got.omegad, l.omega);
+  }
+}
+
+TEST(Extrapolate, StraightLeaderAcceleratingCoversTheKinematicDistance) {
+  protocol::LeaderState l;
+  l.t = 1.0, l.x = 0, l.y = 0, l.theta = 0.5, l.v = 0.2, l.omega = 0, l.v_dot = 0.4;
+  const double d = 0.05;
+  const control::LeaderInfo got = extrapolate(leader_input(l), l.t + d);
+  const double s = l.v * d + 0.5 * l.v_dot * d * d;
+  EXPECT_NEAR(got.p.x(), s * std::cos(0.5), 1e-12);
+  EXPECT_NEAR(got.p.y(), s * std::sin(0.5), 1e-12);
+  EXPECT_NEAR(got.vd, l.v + l.v_dot * d, 1e-12);
+}
+
+TEST(Extrapolate, ZeroDeltaReturnsTheReferenceMessageValues) {
+  // Deliberately inconsistent values: they must come through untouched, not recomputed.
+  protocol::Reference r;
+  r.t = 3.0;
+  r.p = {1.25, -2.5};
+  r.dp = {0.3, 0.4};
+  r.ddp = {-0.05, 0.07};
+  r.d3p = {9, 9};
+  r.vd = 0.77, r.omegad = -0.33;
+  r.vd_dot = 0.11, r.omegad_dot = 0.22, r.vd_ddot = 0.44, r.omegad_ddot = 0.88;
+  const control::LeaderInfo li = extrapolate(reference_input(r), 3.0);
+  EXPECT_EQ(li.p.x(), 1.25);
+  EXPECT_EQ(li.p.y(), -2.5);
+  EXPECT_EQ(li.dp.x(), 0.3);
+  EXPECT_EQ(li.dp.y(), 0.4);
+  EXPECT_EQ(li.ddp.x(), -0.05);
+  EXPECT_EQ(li.ddp.y(), 0.07);
+  EXPECT_EQ(li.vd, 0.77);
+  EXPECT_EQ(li.omegad, -0.33);
+  EXPECT_EQ(li.vd_dot, 0.11);
+  EXPECT_EQ(li.omegad_dot, 0.22);
+  EXPECT_EQ(li.vd_ddot, 0.44);
+  EXPECT_EQ(li.omegad_ddot, 0.88);
+}
+
+TEST(Extrapolate, ZeroDeltaReturnsTheLeaderStateValues) {
+  protocol::LeaderState l;
+  l.t = 6.5, l.x = -1.0, l.y = 2.0, l.theta = -0.6, l.v = 0.35, l.omega = 0.2;
+  l.v_dot = 0.1, l.omega_dot = -0.05;
+  const control::LeaderInfo li = extrapolate(leader_input(l), 6.5);
+  EXPECT_EQ(li.p.x(), -1.0);
+  EXPECT_EQ(li.p.y(), 2.0);
+  EXPECT_EQ(li.vd, 0.35);
+  EXPECT_EQ(li.omegad, 0.2);
+  EXPECT_DOUBLE_EQ(li.dp.x(), 0.35 * std::cos(-0.6));
+  EXPECT_DOUBLE_EQ(li.dp.y(), 0.35 * std::sin(-0.6));
+  EXPECT_EQ(li.vd_dot, 0.1);
+  EXPECT_EQ(li.omegad_dot, -0.05);
+}
+
+}  // namespace
+}  // namespace testbed::robot
