@@ -3,6 +3,8 @@
 #include <chrono>
 #include <cstdio>
 
+#include "db/sqlite_util.h"
+
 namespace testbed::db {
 
 namespace {
@@ -12,10 +14,24 @@ bool bulk(const Record& r) {
 double wall_now() {
   return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
 }
+// "" or what went wrong. SQLITE_BUSY: another connection is checkpointing; next time.
+std::string passive_checkpoint(sqlite3* db) {
+  const int rc = sqlite3_wal_checkpoint_v2(db, nullptr, SQLITE_CHECKPOINT_PASSIVE, nullptr, nullptr);
+  if (rc == SQLITE_OK || (rc & 0xff) == SQLITE_BUSY) return "";
+  return std::string("WAL checkpoint: ") + sqlite3_errmsg(db);
+}
 }  // namespace
 
 Writer::Writer(const std::string& path, WriterOptions options)
-    : store_(Store::open(path)), opt_(options), thread_([this] { run(); }) {}
+    : store_(Store::open(path)), opt_(options), last_checkpoint_(std::chrono::steady_clock::now()) {
+  if (opt_.checkpoint != Checkpoint::kSqlite) {
+    // SQLite's automatic checkpoint runs inside COMMIT; we run ours between batches.
+    exec(store_.handle(), "PRAGMA wal_autocheckpoint = 0", "disable automatic checkpoints");
+    // After the PRAGMA, which would remove it: counts the WAL's pages after each commit.
+    sqlite3_wal_hook(store_.handle(), &Writer::on_wal_commit, this);
+  }
+  thread_ = std::thread([this] { run(); });
+}
 
 Writer::~Writer() {
   {
@@ -24,6 +40,28 @@ Writer::~Writer() {
   }
   cv_.notify_all();
   thread_.join();
+}
+
+int Writer::on_wal_commit(void* self, sqlite3*, const char*, int pages) {
+  auto* w = static_cast<Writer*>(self);
+  w->wal_pages_ = pages;
+  w->wal_grew_ = true;
+  return SQLITE_OK;
+}
+
+void Writer::checkpoint_if_due() {
+  if (opt_.checkpoint != Checkpoint::kBetweenBatches || !wal_grew_) return;
+  const auto now = std::chrono::steady_clock::now();
+  if (wal_pages_ < opt_.checkpoint_pages && now - last_checkpoint_ < opt_.checkpoint_every) return;
+  if (const std::string err = passive_checkpoint(store_.handle()); !err.empty()) note_error(err);
+  last_checkpoint_ = now;
+  wal_grew_ = false;
+}
+
+void Writer::note_error(const std::string& what) {
+  ++errors_;
+  std::lock_guard lock(mu_);
+  last_error_ = what;
 }
 
 void Writer::push(Record r) {
@@ -90,6 +128,7 @@ void Writer::run() {
       std::lock_guard lock(mu_);
       if (queue_.empty() && drops_.empty()) return;
     }
+    checkpoint_if_due();  // after flushed_: a flush() does not wait for it
   }
 }
 
@@ -122,6 +161,8 @@ void Writer::write_batch(std::vector<Record>& batch,
     } catch (const DbError&) {
     }
   }
+  for (auto& c : completions_) c();
+  completions_.clear();
 }
 
 void Writer::write_one(Record& r) {
@@ -140,7 +181,11 @@ void Writer::write_one(Record& r) {
             bool ok = true;
             if (rec.notes) ok = store_.set_notes(rec.id, *rec.notes);
             if (ok && rec.tags) ok = store_.set_tags(rec.id, *rec.tags);
-            if (rec.done) rec.done(ok, ok ? "" : "no experiment " + std::to_string(rec.id));
+            // Told after the commit, so that what it reads next includes the change.
+            if (rec.done)
+              completions_.push_back([done = std::move(rec.done), ok, id = rec.id] {
+                done(ok, ok ? "" : "no experiment " + std::to_string(id));
+              });
             rec.done = nullptr;
           }
         },
@@ -149,7 +194,8 @@ void Writer::write_one(Record& r) {
   } catch (const DbError& e) {
     // One refused record (a constraint or the immutability trigger) does not cost the batch.
     ++errors_;
-    if (auto* a = std::get_if<AnnotationUpdate>(&r); a && a->done) a->done(false, e.what());
+    if (auto* a = std::get_if<AnnotationUpdate>(&r); a && a->done)
+      completions_.push_back([done = std::move(a->done), what = std::string(e.what())] { done(false, what); });
     std::lock_guard lock(mu_);
     last_error_ = e.what();
   }

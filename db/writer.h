@@ -40,9 +40,23 @@ struct AnnotationUpdate {
 using Record = std::variant<ExperimentRecord, AgentRecord, StatusUpdate, ReferenceRecord,
                             SampleRecord, EventRecord, AnnotationUpdate>;
 
+// Who copies the write-ahead log back into the database file (a WAL checkpoint, two
+// fsyncs with synchronous = NORMAL). Measured in bench/store_bench.cpp; docs/performance.md.
+enum class Checkpoint {
+  kSqlite,          // SQLite's automatic one, inside the COMMIT that takes the WAL past 1000 pages
+  kBetweenBatches,  // passive, by the writer thread after a batch: see checkpoint_every / _pages
+};
+
 struct WriterOptions {
   std::size_t max_queued = 500'000;  // samples + references waiting; more are dropped
   std::chrono::milliseconds flush_every{50};
+  Checkpoint checkpoint = Checkpoint::kBetweenBatches;
+  // kBetweenBatches: after a batch that left the WAL longer, once checkpoint_every has
+  // passed since the last checkpoint or the WAL holds checkpoint_pages pages (4 KiB each),
+  // whichever comes first. This bounds the WAL (unless a reader holds an old snapshot
+  // all along, as with SQLite's own), and the commits a power loss can take back.
+  std::chrono::milliseconds checkpoint_every{1000};
+  int checkpoint_pages = 16384;
 };
 
 class Writer {
@@ -66,6 +80,9 @@ class Writer {
   void run();
   void write_batch(std::vector<Record>& batch, std::map<std::int64_t, std::pair<std::uint64_t, double>>& drops);
   void write_one(Record& r);
+  void checkpoint_if_due();
+  void note_error(const std::string& what);
+  static int on_wal_commit(void* self, sqlite3* db, const char* name, int pages);
 
   Store store_;
   WriterOptions opt_;
@@ -79,6 +96,12 @@ class Writer {
   bool wake_ = false;  // flush() asked, or the queue grew large
   std::string last_error_;
   std::atomic<std::uint64_t> written_{0}, dropped_total_{0}, batches_{0}, errors_{0};
+  // Writer thread only: the WAL's size after the last commit [pages], whether it grew
+  // since the last checkpoint, and when that was.
+  int wal_pages_ = 0;
+  bool wal_grew_ = false;
+  std::chrono::steady_clock::time_point last_checkpoint_;
+  std::vector<std::function<void()>> completions_;  // writer thread only
   std::thread thread_;
 };
 

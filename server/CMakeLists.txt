@@ -9,7 +9,8 @@ add_library(server_lib
   robot_registry.cpp
   experiment.cpp
   hub.cpp
-  api.cpp)
+  api.cpp
+  store_api.cpp)
 target_include_directories(server_lib PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(server_lib PUBLIC sim protocol db Boost::boost Boost::system Threads::Threads
   nlohmann_json::nlohmann_json)

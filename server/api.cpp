@@ -29,12 +29,10 @@ Handler with_id(F f) {
 
 void add_api_routes(Router& router, Hub& hub) {
   router.add("GET", "/api/robots", [&hub](const HttpRequest&) { return reply(hub.robots()); });
-  router.add("GET", "/api/experiments", [&hub](const HttpRequest&) { return reply(hub.experiments()); });
   router.add("POST", "/api/experiments", [&hub](const HttpRequest& req) {
     if (req.body.empty()) return json_error(400, "the request body must be a scenario (JSON)");
     return reply(hub.create_experiment(req.body));
   });
-  router.add("GET", "/api/experiments/{id}", with_id([&hub](int id) { return hub.experiment(id); }));
   router.add("POST", "/api/experiments/{id}/start",
              with_id([&hub](int id) { return hub.start_experiment(id); }));
   router.add("POST", "/api/experiments/{id}/stop",

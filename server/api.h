@@ -6,7 +6,8 @@
 
 namespace testbed::server {
 
-// Adds every /api route to `router`. The hub must outlive the router.
+// Adds the live routes (robots, create/start/stop, estop) to `router`; the store's
+// routes are in store_api.h. The hub must outlive the router.
 void add_api_routes(Router& router, Hub& hub);
 
 }  // namespace testbed::server

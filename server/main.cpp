@@ -2,6 +2,7 @@
 // relays leaders' states to followers, runs experiments, serves the JSON API.
 #include <boost/asio/io_context.hpp>
 #include <boost/asio/signal_set.hpp>
+#include <boost/asio/thread_pool.hpp>
 #include <charconv>
 #include <cstdio>
 #include <memory>
@@ -11,6 +12,7 @@
 #include "db/store.h"
 #include "db/writer.h"
 #include "server/api.h"
+#include "server/store_api.h"
 #include "server/http_server.h"
 #include "server/hub.h"
 #include "sim/scenario.h"
@@ -129,10 +131,15 @@ int main(int argc, char** argv) {
   std::optional<server::Hub> hub;
   server::Router router;
   std::optional<server::HttpServer> http;
+  asio::thread_pool queries(2);  // store reads for the HTTP API, off the io thread
+  std::optional<server::StoreApi> store_api;
   try {
     hub.emplace(io, hc);
     server::add_api_routes(router, *hub);
-    http.emplace(io, asio::ip::tcp::endpoint(addr, static_cast<unsigned short>(o.http_port)), router);
+    store_api.emplace(server::StoreApi{io, queries, o.db, *writer, *hub});
+    server::add_store_routes(router, *store_api);
+    http.emplace(io, asio::ip::tcp::endpoint(addr, static_cast<unsigned short>(o.http_port)), router,
+                 server::HttpLimits{}, &queries);
   } catch (const boost::system::system_error& e) {
     std::fprintf(stderr, "testbed-server: cannot listen on %s: %s\n", o.bind.c_str(), e.what());
     return 1;
@@ -156,6 +163,7 @@ int main(int argc, char** argv) {
     });
   });
   io.run();
+  queries.join();
   writer.reset();  // commits what is queued
   return 0;
 }

@@ -124,7 +124,9 @@ class Process {
 
 struct HttpResult {
   int status = 0;
-  nlohmann::json body;
+  nlohmann::json body;       // parsed (discarded if not JSON)
+  std::string text;          // as received
+  std::string content_type;
 };
 
 // One blocking HTTP request to 127.0.0.1:port.
@@ -148,6 +150,8 @@ inline HttpResult http(unsigned short port, const std::string& method, const std
   HttpResult r;
   r.status = static_cast<int>(res.result_int());
   r.body = nlohmann::json::parse(res.body(), nullptr, false);
+  r.text = res.body();
+  r.content_type = std::string(res[http::field::content_type]);
   return r;
 }
 
@@ -202,6 +206,9 @@ class Testbed {
   HttpResult get(const std::string& target) { return http(http_port_, "GET", target); }
   HttpResult post(const std::string& target, const std::string& body = "") {
     return http(http_port_, "POST", target, body);
+  }
+  HttpResult patch(const std::string& target, const std::string& body) {
+    return http(http_port_, "PATCH", target, body);
   }
   // Writes a scenario file into the test's folder.
   std::string write_scenario(const std::string& file, const nlohmann::json& j) {

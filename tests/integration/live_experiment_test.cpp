@@ -173,7 +173,7 @@ TEST(LiveExperiment, ApiLifecycleStartStopAndErrors) {
         return false;
     return true;
   }, 10s));
-  EXPECT_EQ(tb.get("/api/experiments").body.size(), 2u);
+  EXPECT_EQ(tb.get("/api/experiments").body["experiments"].size(), 2u);
 }
 
 TEST(LiveExperiment, SigtermStopsTheRunningExperimentAndItsRobots) {
