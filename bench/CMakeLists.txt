@@ -9,3 +9,9 @@ add_executable(bench-udp-pingpong udp_pingpong.cpp)
 target_link_libraries(bench-udp-pingpong PRIVATE Threads::Threads)
 add_executable(bench-roundtrip-summary roundtrip_summary.cpp)
 target_link_libraries(bench-roundtrip-summary PRIVATE nlohmann_json::nlohmann_json)
+
+# Experiment store (issue 4): ingest through db::Writer against a bare insert loop, CSV export.
+if(TARGET db)
+  add_executable(bench-store store_bench.cpp)
+  target_link_libraries(bench-store PRIVATE db)
+endif()

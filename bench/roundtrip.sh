@@ -149,8 +149,11 @@ run_fleet() {
   local n="$1" dir="$OUT/fleet-$1" line udp http t_a t_b srv_a srv_b rob_a rob_b
   mkdir -p "$dir"
   write_scenario "$n" >"$dir/scenario.json"
-  "$BIN/testbed-server" --udp-port 0 --http-port 0 --run "$dir/scenario.json" \
-      >"$dir/server.out" 2>"$dir/server.log" &
+  # In its own folder: the server records experiments (testbed.db) in its working directory.
+  local db=()
+  "$BIN/testbed-server" --help | grep -q -- '--db' && db=(--db "$dir/testbed.db")
+  (cd "$dir" && exec "$BIN/testbed-server" --udp-port 0 --http-port 0 --run "$dir/scenario.json" "${db[@]}" \
+      >"$dir/server.out" 2>"$dir/server.log") &
   SERVER_PID=$!
   for _ in $(seq 100); do
     line="$(grep -m1 '^testbed-server: UDP' "$dir/server.out" 2>/dev/null || true)"

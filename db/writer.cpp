@@ -14,7 +14,8 @@ bool bulk(const Record& r) {
 double wall_now() {
   return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
 }
-// "" or what went wrong. SQLITE_BUSY: another connection is checkpointing; next time.
+// PRAGMA wal_checkpoint(PASSIVE): copies what no reader still needs, waits for nobody.
+// Returns "" or what went wrong; SQLITE_BUSY (another connection is checkpointing) is fine.
 std::string passive_checkpoint(sqlite3* db) {
   const int rc = sqlite3_wal_checkpoint_v2(db, nullptr, SQLITE_CHECKPOINT_PASSIVE, nullptr, nullptr);
   if (rc == SQLITE_OK || (rc & 0xff) == SQLITE_BUSY) return "";
@@ -53,15 +54,11 @@ void Writer::checkpoint_if_due() {
   if (opt_.checkpoint != Checkpoint::kBetweenBatches || !wal_grew_) return;
   const auto now = std::chrono::steady_clock::now();
   if (wal_pages_ < opt_.checkpoint_pages && now - last_checkpoint_ < opt_.checkpoint_every) return;
-  if (const std::string err = passive_checkpoint(store_.handle()); !err.empty()) note_error(err);
+  // A failed checkpoint loses nothing (the commits are in the WAL): say so, try again later.
+  if (const std::string err = passive_checkpoint(store_.handle()); !err.empty())
+    std::fprintf(stderr, "testbed: store: %s\n", err.c_str());
   last_checkpoint_ = now;
   wal_grew_ = false;
-}
-
-void Writer::note_error(const std::string& what) {
-  ++errors_;
-  std::lock_guard lock(mu_);
-  last_error_ = what;
 }
 
 void Writer::push(Record r) {

@@ -53,10 +53,11 @@ struct WriterOptions {
   Checkpoint checkpoint = Checkpoint::kBetweenBatches;
   // kBetweenBatches: after a batch that left the WAL longer, once checkpoint_every has
   // passed since the last checkpoint or the WAL holds checkpoint_pages pages (4 KiB each),
-  // whichever comes first. This bounds the WAL (unless a reader holds an old snapshot
-  // all along, as with SQLite's own), and the commits a power loss can take back.
+  // whichever comes first. 1000 pages is SQLite's own threshold: the WAL stays as small as
+  // with kSqlite (unless a reader holds an old snapshot all along, as with SQLite's), and
+  // at low rates a power loss can take back at most checkpoint_every of commits.
   std::chrono::milliseconds checkpoint_every{1000};
-  int checkpoint_pages = 16384;
+  int checkpoint_pages = 1000;
 };
 
 class Writer {
@@ -81,7 +82,6 @@ class Writer {
   void write_batch(std::vector<Record>& batch, std::map<std::int64_t, std::pair<std::uint64_t, double>>& drops);
   void write_one(Record& r);
   void checkpoint_if_due();
-  void note_error(const std::string& what);
   static int on_wal_commit(void* self, sqlite3* db, const char* name, int pages);
 
   Store store_;

@@ -10,7 +10,9 @@ add_library(server_lib
   experiment.cpp
   hub.cpp
   api.cpp
-  store_api.cpp)
+  store_api.cpp
+  telemetry.cpp
+  websocket_session.cpp)
 target_include_directories(server_lib PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(server_lib PUBLIC sim protocol db Boost::boost Boost::system Threads::Threads
   nlohmann_json::nlohmann_json)

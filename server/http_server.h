@@ -7,12 +7,18 @@
 #include <boost/asio/io_context.hpp>
 #include <boost/asio/ip/tcp.hpp>
 #include <boost/asio/thread_pool.hpp>
+#include <boost/beast/core/tcp_stream.hpp>
+#include <boost/beast/http/message.hpp>
+#include <boost/beast/http/string_body.hpp>
 #include <cstdint>
 #include <functional>
 #include <map>
 #include <memory>
 #include <nlohmann/json.hpp>
+#include <optional>
+#include <stdexcept>
 #include <string>
+#include <string_view>
 #include <utility>
 #include <vector>
 
@@ -68,6 +74,16 @@ using HttpReply = std::function<void(HttpResponse)>;
 // keep it (copies share the once-only guard) and call it later, e.g. from a worker.
 using AsyncHandler = std::function<void(HttpRequest request, HttpReply reply)>;
 
+// A WebSocket upgrade request (beast::websocket::is_upgrade) for a path registered with
+// Router::upgrade; runs on the io thread instead of routing. It either takes the
+// connection — moves `stream` (and `request`) into its own session, which answers the
+// handshake — and returns nullopt, or touches neither and returns the response to send
+// instead (e.g. 503); the HTTP session then sends it and closes. An exception counts as a
+// 500 answer, so it must not throw after taking the stream.
+using UpgradeHandler = std::function<std::optional<HttpResponse>(
+    boost::beast::tcp_stream& stream,
+    boost::beast::http::request<boost::beast::http::string_body>& request)>;
+
 // Routes by method and path pattern; segments in braces capture: "/api/experiments/{id}".
 class Router {
  public:
@@ -82,6 +98,20 @@ class Router {
   // becomes 500; after it replied, it is ignored.
   void dispatch_async(HttpRequest request, HttpReply reply) const;
 
+  // WebSocket upgrades to exactly `path` (the target before any '?') go to `handler`;
+  // other requests to it are routed as usual. A second call for a path replaces the first.
+  void upgrade(const std::string& path, UpgradeHandler handler) {
+    if (!path.starts_with('/') || !handler)
+      throw std::invalid_argument("Router::upgrade: '" + path +
+                                  "' needs a handler and a path starting with '/'");
+    upgrades_[path] = std::move(handler);
+  }
+  // The upgrade handler for a request target, or nullptr.
+  const UpgradeHandler* upgrade_for(std::string_view target) const {
+    const auto it = upgrades_.find(std::string(target.substr(0, target.find('?'))));
+    return it == upgrades_.end() ? nullptr : &it->second;
+  }
+
  private:
   struct Route {
     std::string method;
@@ -94,6 +124,7 @@ class Router {
   // 400, 404 or 405 answer in `error`.
   const Route* find(HttpRequest& request, HttpResponse& error) const;
   std::vector<Route> routes_;
+  std::map<std::string, UpgradeHandler> upgrades_;
 };
 
 struct HttpLimits {

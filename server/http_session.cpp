@@ -5,6 +5,7 @@
 #include <boost/asio/dispatch.hpp>
 #include <boost/asio/post.hpp>
 #include <boost/asio/write.hpp>
+#include <boost/beast/websocket/rfc6455.hpp>
 #include <cctype>
 #include <iostream>
 #include <limits>
@@ -165,6 +166,9 @@ void HttpSession::on_read(error_code ec, std::size_t) {
   auto& message = parser_->get();
   version_ = message.version();
   keep_alive_ = message.keep_alive();
+  if (beast::websocket::is_upgrade(message))
+    if (const UpgradeHandler* handler = context_->router.upgrade_for(str(message.target())))
+      return upgrade(*handler);
   const std::uint64_t id = ++requests_;
   await_reply(id);
   try {
@@ -179,6 +183,19 @@ void HttpSession::refuse(int status, const std::string& message) {
   version_ = 11;
   keep_alive_ = false;
   write_whole(json_error(status, message));
+}
+
+// The handler takes the stream (this session then ends, holding nothing) or answers.
+void HttpSession::upgrade(const UpgradeHandler& handler) {
+  std::optional<HttpResponse> answer;
+  try {
+    answer = handler(stream_, parser_->get());
+  } catch (const std::exception& e) {
+    answer = json_error(500, e.what());
+  }
+  if (!answer) return;
+  keep_alive_ = false;
+  write_whole(std::move(*answer));
 }
 
 // ---- the reply ----------------------------------------------------------------------

@@ -1,6 +1,7 @@
 // One HTTP/1.1 connection of HttpServer (internal to server/): reads a request (answering
 // Expect: 100-continue), routes it, waits for its reply, writes it whole or streamed, and
-// only then reads the next request, so replies keep the order of the requests.
+// only then reads the next request, so replies keep the order of the requests. A WebSocket
+// upgrade for a path with a Router::upgrade handler goes to that handler instead.
 #pragma once
 
 #include <boost/asio/steady_timer.hpp>
@@ -42,6 +43,7 @@ class HttpSession : public std::enable_shared_from_this<HttpSession> {
   void read_body();
   void on_read(error_code ec, std::size_t);
   void refuse(int status, const std::string& message);
+  void upgrade(const UpgradeHandler& handler);  // the connection leaves this session
   // Waiting for the router's reply.
   void await_reply(std::uint64_t id);
   HttpReply make_reply(std::uint64_t id);

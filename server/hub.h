@@ -57,6 +57,16 @@ class Hub {
   ApiReply experiment(int id) const;
   ApiReply experiments() const;
 
+  // For the telemetry feed (docs/api.md, "WebSocket /ws"), on the io thread:
+  // {"type": "snapshot", "t_wall", "experiment", "robots": [...]}: every robot's latest
+  // state, its leader and the point it follows.
+  nlohmann::json snapshot() const;
+  // The current experiment (the running one, else the newest created, else the one that
+  // ended last) as experiment(id) gives it, or null.
+  nlohmann::json current_experiment() const;
+  // Called with every event the hub logs, as {"type": "event", ...}; on the io thread.
+  void on_event(std::function<void(const nlohmann::json&)> hook) { event_hook_ = std::move(hook); }
+
  private:
   enum class Outcome { kOk, kRefused, kNoAnswer };
   struct Pending {  // a command resent until its ACK
@@ -111,6 +121,7 @@ class Hub {
   std::uint64_t rejected_ = 0;
   std::int64_t reference_seq_ = 0;
   std::map<std::uint32_t, std::pair<double, std::uint32_t>> overrun_events_;  // robot → (t, total)
+  std::function<void(const nlohmann::json&)> event_hook_;
   std::function<void()> shutdown_done_;
   std::int64_t shutdown_deadline_ns_ = 0;
 };

@@ -15,6 +15,8 @@
 #include "server/store_api.h"
 #include "server/http_server.h"
 #include "server/hub.h"
+#include "server/telemetry.h"
+#include "server/websocket_session.h"
 #include "sim/scenario.h"
 
 namespace {
@@ -24,11 +26,13 @@ using namespace testbed;
 
 constexpr const char* kUsage =
     "usage: testbed-server [--bind 127.0.0.1] [--udp-port 47800] [--http-port 8080]\n"
-    "                      [--time-scale S] [--run SCENARIO.json] [--db FILE] [--quiet]\n"
+    "                      [--time-scale S] [--run SCENARIO.json] [--db FILE] [--ws-rate HZ]\n"
+    "                      [--quiet]\n"
     "  Port 0 picks a free port; the ports taken are printed on stdout.\n"
     "  --time-scale S runs experiments S times faster than wall time (simulated plants only).\n"
     "  --run FILE creates the experiment and starts it once every daemon it names is connected.\n"
     "  --db FILE records every experiment (default testbed.db in the working directory).\n"
+    "  --ws-rate HZ: snapshots per second on the WebSocket feed GET /ws (1..100, default 20).\n"
     "  Exit codes: 0 stopped by SIGINT/SIGTERM, 1 runtime failure, 2 bad usage.\n";
 
 struct Options {
@@ -37,6 +41,7 @@ struct Options {
   double time_scale = 1;
   std::string run;
   std::string db = "testbed.db";
+  double ws_rate = 20;
   bool quiet = false;
 };
 
@@ -70,6 +75,13 @@ Options parse(int argc, char** argv) {
       if (r.ec != std::errc() || r.ptr != v.data() + v.size() || !(s > 0 && s <= 1000))
         throw UsageError("--time-scale: expected a number in (0, 1000] (got '" + v + "')");
       o.time_scale = s;
+    } else if (a == "--ws-rate") {
+      const std::string v = value();
+      double hz = 0;
+      const auto r = std::from_chars(v.data(), v.data() + v.size(), hz);
+      if (r.ec != std::errc() || r.ptr != v.data() + v.size() || !(hz >= 1 && hz <= 100))
+        throw UsageError("--ws-rate: expected a rate in [1, 100] Hz (got '" + v + "')");
+      o.ws_rate = hz;
     } else if (a == "--run") o.run = value();
     else if (a == "--db") o.db = value();
     else if (a == "--quiet") o.quiet = true;
@@ -130,6 +142,7 @@ int main(int argc, char** argv) {
   hc.catalog = &*catalog;
   std::optional<server::Hub> hub;
   server::Router router;
+  std::shared_ptr<server::Telemetry> telemetry;  // the dashboard's feed, GET /ws
   std::optional<server::HttpServer> http;
   asio::thread_pool queries(2);  // store reads for the HTTP API, off the io thread
   std::optional<server::StoreApi> store_api;
@@ -138,6 +151,14 @@ int main(int argc, char** argv) {
     server::add_api_routes(router, *hub);
     store_api.emplace(server::StoreApi{io, queries, o.db, *writer, *hub});
     server::add_store_routes(router, *store_api);
+    server::TelemetryConfig tc;
+    tc.rate_hz = o.ws_rate;
+    telemetry = std::make_shared<server::Telemetry>(
+        io, tc, [&] { return hub->snapshot(); }, [&] { return hub->current_experiment(); });
+    hub->on_event([weak = std::weak_ptr(telemetry)](const nlohmann::json& event) {
+      if (const auto t = weak.lock()) t->publish_event(event);
+    });
+    router.upgrade("/ws", server::websocket_upgrade_handler(telemetry));
     http.emplace(io, asio::ip::tcp::endpoint(addr, static_cast<unsigned short>(o.http_port)), router,
                  server::HttpLimits{}, &queries);
   } catch (const boost::system::system_error& e) {
@@ -145,6 +166,7 @@ int main(int argc, char** argv) {
     return 1;
   }
   hub->start();
+  telemetry->start();
   http->start();
   std::printf("testbed-server: UDP %s:%u, HTTP http://%s:%u/api/robots\n", o.bind.c_str(),
               hub->udp_port(), o.bind.c_str(), http->port());
@@ -159,6 +181,7 @@ int main(int argc, char** argv) {
     if (ec) return;
     hub->shutdown([&] {
       http->stop();
+      telemetry->stop();
       io.stop();
     });
   });
