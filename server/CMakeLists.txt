@@ -9,6 +9,7 @@ add_library(server_lib
   robot_registry.cpp
   experiment.cpp
   hub.cpp
+  hub_records.cpp
   api.cpp
   store_api.cpp
   telemetry.cpp
