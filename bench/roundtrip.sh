@@ -34,7 +34,7 @@ check_deadline() { [ "$SECONDS" -lt "$DEADLINE_S" ] || die "still running after 
 
 # ---------------------------------------------------------------- processes
 
-SERVER_PID="" ROBOTS_PID=""
+SERVER_PID="" ROBOTS_PID="" FLOOR_P50=""
 
 # True while PID runs (a zombie, exited but not yet waited for, does not count).
 alive() {
@@ -85,6 +85,7 @@ stop_all() {
 
 cleanup() {
   trap - EXIT INT TERM
+  [ -z "$SLEEP_PID" ] || kill "$SLEEP_PID" 2>/dev/null || true
   stop_all
   local left; left="$(leftovers)"
   [ -z "$left" ] || { say "still running: $left(SIGKILL)"; for p in ${left//[^0-9 ]/}; do kill -KILL "$p" 2>/dev/null || true; done; }
@@ -103,6 +104,22 @@ cpu_ticks() {
 
 now_s() { echo "${EPOCHREALTIME/,/.}"; }
 
+# sleep that a signal interrupts at once (a foreground sleep would hold the trap back).
+SLEEP_PID=""
+pause_s() {
+  sleep "$1" & SLEEP_PID=$!
+  wait "$SLEEP_PID" || true
+  SLEEP_PID=""
+}
+
+# Datagrams the kernel dropped on PID's UDP sockets because their receive buffer was full
+# (the `drops` column of /proc/net/udp, matched by socket inode).
+udp_drops() {
+  local inodes
+  inodes="$(for fd in /proc/"$1"/fd/*; do readlink "$fd" 2>/dev/null; done | sed -n 's/^socket:\[\([0-9]*\)\]$/\1/p' | tr '\n' ' ')"
+  awk -v want=" $inodes" 'NR > 1 && index(want, " " $10 " ") { d += $NF } END { print d + 0 }' /proc/net/udp
+}
+
 # ---------------------------------------------------------------- HTTP and JSON
 
 # GET http://127.0.0.1:PORT/PATH through bash's /dev/tcp (HTTP/1.0: the server closes).
@@ -116,7 +133,7 @@ snapshot() {
   local port="$1" keep="${3:-/dev/null}" k v
   local -n into="$2"
   into=()
-  while IFS='=' read -r k v; do into[$k]="$v"; done < <(http_get "$port" /api/robots | tee "$keep" | "$BIN/bench-roundtrip-summary" --prefix P --period-us $((1000000 / CONTROL_RATE)))
+  while IFS='=' read -r k v; do into[$k]="$v"; done < <(http_get "$port" /api/robots | tee "$keep" | "$BIN/bench-roundtrip-summary" --prefix P --period-us $((1000000 / CONTROL_RATE)) ${FLOOR_P50:+--floor-us "$FLOOR_P50"})
   [ "${#into[@]}" -gt 0 ] || die "GET /api/robots on port $port gave nothing readable"
 }
 
@@ -178,11 +195,13 @@ run_fleet() {
     sleep 0.2
   done
   [ "${a[running]}" = "$n" ] || die "$n robots: only ${a[running]} running after 30 s (see $dir/server.log)"
-  sleep "$SETTLE_S"
+  pause_s "$SETTLE_S"
   snapshot "$http" a "$dir/robots-start.http"; t_a="$(now_s)"; srv_a="$(cpu_ticks "$SERVER_PID")"; rob_a="$(cpu_ticks "$ROBOTS_PID")"
   say "$n robots running; measuring for ${WINDOW_S} s"
-  sleep "$WINDOW_S"
+  pause_s "$WINDOW_S"
   snapshot "$http" b "$dir/robots-end.http"; t_b="$(now_s)"; srv_b="$(cpu_ticks "$SERVER_PID")"; rob_b="$(cpu_ticks "$ROBOTS_PID")"
+  local srv_drops rob_drops
+  srv_drops="$(udp_drops "$SERVER_PID")" rob_drops="$(udp_drops "$ROBOTS_PID")"
   check_deadline
   [ "${b[running]}" = "$n" ] && [ "${b[connected]}" = "$n" ] ||
     say "warning: at the end of the window only ${b[running]} of $n robots were running, ${b[connected]} connected"
@@ -202,10 +221,11 @@ run_fleet() {
      [rate]="$(calc "(${b[samples]} - ${a[samples]}) / $n / $dt")"
      [states]="$(calc "(${b[states]} - ${a[states]}) / $n / $dt")"
      [gaps]="$(calc "${b[sequence_gaps]} - ${a[sequence_gaps]}" 0)"
+     [late]="$(calc "${b[late_datagrams]} - ${a[late_datagrams]}" 0)" [loss]="${b[loss_percent_max]}"
      [overruns]="$(calc "${b[overruns]} - ${a[overruns]}" 0)"
      [ticks]="$(calc "(${b[ticks]} - ${a[ticks]}) / $n / $dt")"
-     [rest]="${b[rest_p50_median_us]}" [rest_max]="${b[rest_p50_max_us]}" [sched]="${b[schedule]}"
-     [exec]="${b[exec_time_max_us]}" [rtt]="${b[rtt_median_us]}")
+     [sched]="${b[schedule]}"
+     [exec]="${b[exec_time_max_us]}" [rtt]="${b[rtt_median_us]}" [drops]="$srv_drops / $rob_drops")
 }
 
 # ---------------------------------------------------------------- main
@@ -213,7 +233,7 @@ run_fleet() {
 json_field() { sed -E "s/.*\"$2\":([-0-9.e]+).*/\1/" <<<"$1"; }
 
 main() {
-  if [ "${1:-}" = -h ] || [ "${1:-}" = --help ]; then sed -n '2,20p' "$0" | sed 's/^# \{0,1\}//'; return; fi
+  if [ "${1:-}" = -h ] || [ "${1:-}" = --help ]; then awk 'NR > 1 && !/^#/ { exit } NR > 1 { sub(/^# ?/, ""); print }' "$0"; return; fi
   [ $# -eq 0 ] || die "unknown argument '$1' (the knobs are environment variables: see --help)"
   if [ "${ROUNDTRIP_BUILD:-1}" = 0 ]; then
     say "ROUNDTRIP_BUILD=0: not building; using the binaries in $BIN as they are"
@@ -235,6 +255,7 @@ main() {
   local f50 f99 b50 b99
   f50="$(json_field "$floor" p50_us)" f99="$(json_field "$floor" p99_us)"
   b50="$(json_field "$busy" p50_us)" b99="$(json_field "$busy" p99_us)"
+  FLOOR_P50="$f50"
 
   for n in "${FLEETS[@]}"; do run_fleet "$n"; done
 
@@ -255,21 +276,24 @@ main() {
     echo "brackets); samples: the server's count over the whole run. CPU: % of one core over the ${WINDOW_S} s"
     echo "window (utime + stime from /proc/PID/stat). Busy-poll spins both threads: on 2 cores its p99 is"
     echo "whatever else runs, so the floor is the blocking variant (the testbed's IO blocks too)."
+    echo "Overruns, sequence gaps and late (reordered) datagrams from the daemons: in the window; loss (the"
+    echo "server's count, reordering excluded) and UDP receive-buffer drops (/proc/net/udp): over the whole run."
     echo
-    echo "Each robot's p50 split into whole control periods T = $((1000000 / CONTROL_RATE)) µs (schedule) and the rest:"
+    echo "Each robot's p50 split into whole control periods T = $((1000000 / CONTROL_RATE)) µs of schedule and the rest;"
+    echo "robots grouped by their number of periods (median p50 and rest of each group, in µs):"
     echo
-    echo "| run | robots by schedule of their p50 | rest of p50, median over robots [µs] | rest / floor p50 | rest, max over robots [µs] | p50 min–max over robots [µs] |"
-    echo "|---|---|---|---|---|---|"
+    echo "| run | groups: robots, p50, rest | p50 min–max over robots [µs] |"
+    echo "|---|---|---|"
     for n in "${FLEETS[@]}"; do
       unset -n r; local -n r="FLEET_$n"
-      echo "| $n robots | ${r[sched]} | $(calc "${r[rest]}" 0) | $(calc "${r[rest]} / $f50" 1) | $(calc "${r[rest_max]}" 0) | $(calc "${r[p50_min]}" 0)–$(calc "${r[p50_max]}" 0) |"
+      echo "| $n robots | ${r[sched]} | $(calc "${r[p50_min]}" 0)–$(calc "${r[p50_max]}" 0) |"
     done
     echo
-    echo "| run | round trips /robot/s | STATEs /robot/s | ticks /robot/s | overruns | STATE seq gaps | max tick exec [µs] | daemon PING RTT, median [µs] |"
-    echo "|---|---|---|---|---|---|---|---|"
+    echo "| run | round trips /robot/s | STATEs /robot/s | ticks /robot/s | overruns | seq gaps / late | loss, worst robot [%] | UDP rx drops, server / daemons | max tick exec [µs] | daemon PING RTT, median [µs] |"
+    echo "|---|---|---|---|---|---|---|---|---|---|"
     for n in "${FLEETS[@]}"; do
       unset -n r; local -n r="FLEET_$n"
-      echo "| $n robots | ${r[rate]} | ${r[states]} | ${r[ticks]} | ${r[overruns]} | ${r[gaps]} | $(calc "${r[exec]}" 1) | $(calc "${r[rtt]}" 0) |"
+      echo "| $n robots | ${r[rate]} | ${r[states]} | ${r[ticks]} | ${r[overruns]} | ${r[gaps]} / ${r[late]} | $(calc "${r[loss]}" 2) | ${r[drops]} | $(calc "${r[exec]}" 1) | $(calc "${r[rtt]}" 0) |"
     done
   } | tee "$OUT/summary.md"
 }

@@ -1,7 +1,7 @@
 // Aggregates one GET /api/robots snapshot over a fleet, for bench/roundtrip.sh (issue 3).
 // Reads the HTTP response (or its JSON body) on stdin and prints `key=value` lines, so
 // the script needs neither python3 nor jq: only what the build already installs.
-//   bench-roundtrip-summary --prefix P < response
+//   bench-roundtrip-summary --prefix P [--period-us T [--floor-us F]] < response
 // Per robot the server gives input_roundtrip_us {p50, p99, count}; over the robots named
 // P<digits> this prints the median, min and max of the p50s, the median and max of the
 // p99s, the total count, and the link and loop counters beside them.
@@ -10,6 +10,7 @@
 // periods of schedule (the wait for the control tick that uses the input and for the
 // report that carries it) and the rest: timer lateness, the tick's computation and the
 // network. The split rounds to the nearest period, so it holds while the rest is < T/2.
+// With --floor-us F (the ping-pong floor's p50) the rest is also given in floors.
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
@@ -55,17 +56,18 @@ void print(const char* key, double v) { std::printf("%s=%.10g\n", key, v); }
 
 int main(int argc, char** argv) {
   std::string prefix;
-  double period_us = 0;
+  double period_us = 0, floor_us = 0;
   bool bad = argc % 2 == 0;
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string a = argv[i];
     char* end = nullptr;
     if (a == "--prefix") prefix = argv[i + 1];
     else if (a == "--period-us") period_us = std::strtod(argv[i + 1], &end), bad |= *end || period_us <= 0;
+    else if (a == "--floor-us") floor_us = std::strtod(argv[i + 1], &end), bad |= *end || floor_us <= 0;
     else bad = true;
   }
   if (prefix.empty() || bad) {
-    std::fprintf(stderr, "usage: bench-roundtrip-summary --prefix P [--period-us T] < GET-/api/robots-response\n");
+    std::fprintf(stderr, "usage: bench-roundtrip-summary --prefix P [--period-us T [--floor-us F]] < GET-/api/robots-response\n");
     return 2;
   }
   const std::string text{std::istreambuf_iterator<char>(std::cin), std::istreambuf_iterator<char>()};
@@ -77,8 +79,8 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "bench-roundtrip-summary: GET /api/robots: %s\n", e.what());
     return 1;
   }
-  std::vector<double> p50, p99, rtt_us, input_age_ms, rest_us;
-  std::map<long, int> periods;  // robots by whole control periods in their p50
+  std::vector<double> p50, p99, rtt_us, input_age_ms;
+  std::map<long, std::vector<double>> periods;  // robots' p50s by whole control periods in them
   double n = 0, connected = 0, running = 0, samples = 0, states = 0, datagrams = 0, gaps = 0;
   double late = 0, overruns = 0, ticks = 0, exec_max_us = 0, loss_max = 0;
   try {
@@ -90,11 +92,7 @@ int main(int argc, char** argv) {
       if (lat.at("count").get<double>() > 0) {
         p50.push_back(lat.at("p50").get<double>());
         p99.push_back(lat.at("p99").get<double>());
-        if (period_us > 0) {
-          const long k = std::lround(p50.back() / period_us);
-          ++periods[k];
-          rest_us.push_back(p50.back() - static_cast<double>(k) * period_us);
-        }
+        if (period_us > 0) periods[std::lround(p50.back() / period_us)].push_back(p50.back());
       }
       samples += lat.at("count").get<double>();
       states += r.at("states").get<double>();
@@ -123,11 +121,17 @@ int main(int argc, char** argv) {
   print("p50_max_us", max_of(p50));
   print("p99_median_us", median(p99));
   print("p99_max_us", max_of(p99));
-  print("rest_p50_median_us", median(rest_us));
-  print("rest_p50_max_us", max_of(rest_us));
+  // Per group: how many robots, the median p50 and what is left of it after k periods.
   std::string sched;
-  for (const auto& [k, count] : periods)
-    sched += (sched.empty() ? "" : ", ") + std::to_string(k) + "T ×" + std::to_string(count);
+  for (const auto& [k, v] : periods) {
+    char buf[160];
+    const double m = median(v), rest = m - static_cast<double>(k) * period_us;
+    int n = std::snprintf(buf, sizeof buf, "%s%ldT ×%zu: p50 %.0f, rest %.0f", sched.empty() ? "" : "; ",
+                          k, v.size(), m, rest);
+    if (floor_us > 0 && n > 0)
+      std::snprintf(buf + n, sizeof buf - static_cast<std::size_t>(n), " (%.1f × floor)", rest / floor_us);
+    sched += buf;
+  }
   std::printf("schedule=%s\n", sched.c_str());
   print("samples", samples);
   print("states", states);
