@@ -8,6 +8,7 @@
 #include <ctime>
 
 #include "protocol/clock.h"
+#include "protocol/robot_params.h"
 
 namespace testbed::robot {
 
@@ -19,10 +20,6 @@ namespace {
 
 constexpr auto kTick = std::chrono::milliseconds(100);  // HELLO / PING cadence (wall)
 constexpr std::int64_t kServerSilenceNs = 1'500'000'000;  // no PONG this long: HELLO again
-
-protocol::WireRobotParams to_wire(const control::RobotParams& p) {
-  return {p.m, p.J, p.eta, p.gamma, p.l, p.r, p.max_torque.value_or(0.0)};
-}
 
 void sleep_until(std::int64_t deadline_ns) {
   timespec ts{static_cast<time_t>(deadline_ns / 1'000'000'000),
@@ -83,7 +80,7 @@ void RobotDaemon::send_hello() {
   protocol::Hello h;
   h.name.assign(cfg_.name);
   h.plant = cfg_.plant;
-  h.params = to_wire(cfg_.defaults.params);
+  h.params = protocol::to_wire(cfg_.defaults.params);
   h.control_rate = static_cast<std::uint16_t>(cfg_.defaults.control_rate);
   h.report_rate = static_cast<std::uint16_t>(cfg_.defaults.report_rate);
   send(h);

@@ -4,18 +4,14 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "protocol/robot_params.h"
+
 namespace testbed::robot {
 
 using protocol::Mode;
 using protocol::StopReason;
 
 namespace {
-
-control::RobotParams from_wire(const protocol::WireRobotParams& w) {
-  control::RobotParams p{w.m, w.J, w.eta, w.gamma, w.l, w.r, std::nullopt};
-  if (w.max_torque > 0) p.max_torque = w.max_torque;
-  return p;
-}
 
 control::WheelTorques clamp(const control::RobotParams& p, control::WheelTorques t) {
   if (!p.max_torque) return t;
@@ -47,7 +43,7 @@ bool RobotAgent::handle(const Command& c) {
       control::RobotParams p = params_;
       try {
         f.validate();
-        if (a.has_sim && drive_.simulated()) p = from_wire(a.sim_params);
+        if (a.has_sim && drive_.simulated()) p = protocol::from_wire(a.sim_params);
         p.validate();
       } catch (const std::invalid_argument&) {
         return false;

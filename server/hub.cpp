@@ -6,6 +6,7 @@
 
 #include "control/controller.h"
 #include "protocol/clock.h"
+#include "protocol/robot_params.h"
 
 namespace testbed::server {
 
@@ -20,10 +21,6 @@ constexpr auto kHousekeeping = std::chrono::milliseconds(50);
 constexpr std::int64_t kResendNs = 100'000'000;  // resend an un-ACKed command after 100 ms
 constexpr int kMaxTries = 30;
 constexpr std::int64_t kStartLeadNs = 100'000'000;  // START names a t = 0 this far ahead
-
-protocol::WireRobotParams to_wire(const control::RobotParams& p) {
-  return {p.m, p.J, p.eta, p.gamma, p.l, p.r, p.max_torque.value_or(0.0)};
-}
 
 ApiReply error(int status, const std::string& message) { return {status, {{"error", message}}}; }
 
@@ -246,7 +243,7 @@ protocol::Assign Hub::make_assign(const Experiment& e, std::size_t i) const {
   m.report_rate = static_cast<std::uint16_t>(std::min(sc.control_rate, std::max(sc.log_rate, 50)));
   m.hold_timeout = sc.hold_timeout, m.stop_timeout = sc.stop_timeout;
   m.has_sim = 1;  // a hardware daemon ignores these and keeps its own robot and pose
-  m.sim_params = to_wire(a.params);
+  m.sim_params = protocol::to_wire(a.params);
   m.start_x = a.start.x, m.start_y = a.start.y, m.start_theta = a.start.theta;
   if (a.odometry) {
     m.has_odometry = 1;

@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include "protocol/robot_params.h"
+
 namespace testbed::server {
 
 void InputLatency::sent(std::uint32_t seq, std::int64_t ns) { sent_[seq % kSent] = {seq, ns}; }
@@ -76,9 +78,7 @@ RobotRegistry::HelloResult RobotRegistry::hello(const protocol::Hello& h,
   }
   l->endpoint = from;
   l->plant = h.plant;
-  l->params = {h.params.m, h.params.J, h.params.eta, h.params.gamma, h.params.l, h.params.r,
-               std::nullopt};
-  if (h.params.max_torque > 0) l->params.max_torque = h.params.max_torque;
+  l->params = protocol::from_wire(h.params);
   l->connected = true;
   l->last_seen_ns = now_ns;
   link = l;
