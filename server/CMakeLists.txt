@@ -13,10 +13,16 @@ add_library(server_lib
   api.cpp
   store_api.cpp
   telemetry.cpp
-  websocket_session.cpp)
+  websocket_session.cpp
+  scenario_api.cpp
+  static_files.cpp)
 target_include_directories(server_lib PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(server_lib PUBLIC sim protocol db Boost::boost Boost::system Threads::Threads
   nlohmann_json::nlohmann_json)
 
 add_executable(testbed-server main.cpp)
 target_link_libraries(testbed-server PRIVATE server_lib)
+# Where the dashboard and the scenario files are when --web / --scenarios are not given.
+target_compile_definitions(testbed-server PRIVATE
+  TESTBED_WEB_DIR="${PROJECT_SOURCE_DIR}/web"
+  TESTBED_SCENARIO_DIR="${PROJECT_SOURCE_DIR}/scenarios")

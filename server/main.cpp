@@ -15,6 +15,8 @@
 #include "server/store_api.h"
 #include "server/http_server.h"
 #include "server/hub.h"
+#include "server/scenario_api.h"
+#include "server/static_files.h"
 #include "server/telemetry.h"
 #include "server/websocket_session.h"
 #include "sim/scenario.h"
@@ -27,12 +29,15 @@ using namespace testbed;
 constexpr const char* kUsage =
     "usage: testbed-server [--bind 127.0.0.1] [--udp-port 47800] [--http-port 8080]\n"
     "                      [--time-scale S] [--run SCENARIO.json] [--db FILE] [--ws-rate HZ]\n"
-    "                      [--quiet]\n"
+    "                      [--web DIR] [--scenarios DIR] [--quiet]\n"
     "  Port 0 picks a free port; the ports taken are printed on stdout.\n"
     "  --time-scale S runs experiments S times faster than wall time (simulated plants only).\n"
     "  --run FILE creates the experiment and starts it once every daemon it names is connected.\n"
     "  --db FILE records every experiment (default testbed.db in the working directory).\n"
     "  --ws-rate HZ: snapshots per second on the WebSocket feed GET /ws (1..100, default 20).\n"
+    "  --web DIR: the dashboard served at / (default: web/ of the source tree).\n"
+    "  --scenarios DIR: the scenario files the dashboard offers (default: scenarios/ of the\n"
+    "  source tree).\n"
     "  Exit codes: 0 stopped by SIGINT/SIGTERM, 1 runtime failure, 2 bad usage.\n";
 
 struct Options {
@@ -42,6 +47,8 @@ struct Options {
   std::string run;
   std::string db = "testbed.db";
   double ws_rate = 20;
+  std::string web = TESTBED_WEB_DIR;
+  std::string scenarios = TESTBED_SCENARIO_DIR;
   bool quiet = false;
 };
 
@@ -84,6 +91,8 @@ Options parse(int argc, char** argv) {
       o.ws_rate = hz;
     } else if (a == "--run") o.run = value();
     else if (a == "--db") o.db = value();
+    else if (a == "--web") o.web = value();
+    else if (a == "--scenarios") o.scenarios = value();
     else if (a == "--quiet") o.quiet = true;
     else if (a == "-h" || a == "--help") throw UsageError("");
     else throw UsageError("unknown option '" + a + "'");
@@ -151,6 +160,11 @@ int main(int argc, char** argv) {
     server::add_api_routes(router, *hub);
     store_api.emplace(server::StoreApi{io, queries, o.db, *writer, *hub});
     server::add_store_routes(router, *store_api);
+    server::add_scenario_routes(router, o.scenarios);
+    const server::StaticFiles web{o.web, std::filesystem::path(o.web) / "node_modules" / "uplot" / "dist"};
+    if (const std::string missing = server::check_static_files(web); !missing.empty() && !o.quiet)
+      std::fprintf(stderr, "testbed-server: %s\n", missing.c_str());
+    server::add_static_routes(router, web);
     server::TelemetryConfig tc;
     tc.rate_hz = o.ws_rate;
     telemetry = std::make_shared<server::Telemetry>(
@@ -168,8 +182,8 @@ int main(int argc, char** argv) {
   hub->start();
   telemetry->start();
   http->start();
-  std::printf("testbed-server: UDP %s:%u, HTTP http://%s:%u/api/robots\n", o.bind.c_str(),
-              hub->udp_port(), o.bind.c_str(), http->port());
+  std::printf("testbed-server: UDP %s:%u, HTTP http://%s:%u/api/robots, dashboard http://%s:%u/\n",
+              o.bind.c_str(), hub->udp_port(), o.bind.c_str(), http->port(), o.bind.c_str(), http->port());
   std::fflush(stdout);
   if (run) {
     const server::ApiReply r = hub->create_experiment(std::move(*run), true);

@@ -8,6 +8,7 @@
 
 #include "db/export.h"
 #include "db/stats.h"
+#include "server/scenario_api.h"
 
 namespace testbed::server {
 namespace {
@@ -259,6 +260,37 @@ void patch(StoreApi& api, HttpRequest req, HttpReply reply) {
   api.writer.push(std::move(u));
 }
 
+// The scenario an experiment ran, as it was given (JSON).
+void scenario(StoreApi& api, HttpRequest req, HttpReply reply) {
+  const auto id = path_id(req);
+  if (!id) return reply(no_experiment(req));
+  on_pool(api, std::move(reply), [id = *id, req](const db::Store& s, HttpReply& reply) {
+    const auto rec = s.experiment(id);
+    if (!rec) return reply(no_experiment(req));
+    const json j = json::parse(rec->scenario, nullptr, false);
+    if (j.is_discarded()) return reply(json_error(500, "experiment " + std::to_string(id) + ": its stored scenario is not JSON"));
+    reply(json_response(200, j));
+  });
+}
+
+// The reference path of the scenario an experiment ran.
+void reference(StoreApi& api, HttpRequest req, HttpReply reply) {
+  const auto id = path_id(req);
+  if (!id) return reply(no_experiment(req));
+  HttpResponse error;
+  const auto points = reference_points(req, error);
+  if (!points) return reply(std::move(error));
+  on_pool(api, std::move(reply), [id = *id, req, points = *points](const db::Store& s, HttpReply& reply) {
+    const auto rec = s.experiment(id);
+    if (!rec) return reply(no_experiment(req));
+    try {
+      reply(json_response(200, reference_path(sim::parse_scenario_text(rec->scenario, "scenario"), points)));
+    } catch (const sim::ScenarioError& e) {
+      reply(json_error(500, "experiment " + std::to_string(id) + ": its stored scenario does not parse: " + e.what()));
+    }
+  });
+}
+
 }  // namespace
 
 void add_store_routes(Router& router, StoreApi& api) {
@@ -268,6 +300,8 @@ void add_store_routes(Router& router, StoreApi& api) {
   router.add_async("GET", "/api/experiments/{id}/samples", [&api](HttpRequest r, HttpReply rep) { samples(api, std::move(r), std::move(rep)); });
   router.add_async("GET", "/api/experiments/{id}/events", [&api](HttpRequest r, HttpReply rep) { events(api, std::move(r), std::move(rep)); });
   router.add_async("GET", "/api/experiments/{id}/stats", [&api](HttpRequest r, HttpReply rep) { stats(api, std::move(r), std::move(rep)); });
+  router.add_async("GET", "/api/experiments/{id}/scenario", [&api](HttpRequest r, HttpReply rep) { scenario(api, std::move(r), std::move(rep)); });
+  router.add_async("GET", "/api/experiments/{id}/reference", [&api](HttpRequest r, HttpReply rep) { reference(api, std::move(r), std::move(rep)); });
 }
 
 }  // namespace testbed::server

@@ -134,3 +134,28 @@ TEST_F(StoreApiTest, NotesAndTagsAndTheRecordAfterARestart) {
 
 }  // namespace
 }  // namespace testbed::it
+
+namespace testbed::it {
+namespace {
+
+// The dashboard's routes for a past experiment: the scenario it ran and its reference path.
+TEST_F(StoreApiTest, ScenarioAndReferencePathOfAPastExperiment) {
+  const HttpResult sc = tb_.get("/api/experiments/1/scenario");
+  ASSERT_EQ(sc.status, 200);
+  EXPECT_EQ(sc.body["name"], "circle-pentagon");
+  EXPECT_EQ(sc.body["duration"], 12);
+  EXPECT_EQ(sc.body["agents"].size(), 4u);
+  const HttpResult ref = tb_.get("/api/experiments/1/reference?points=5");
+  ASSERT_EQ(ref.status, 200);
+  ASSERT_EQ(ref.body["x"].size(), 5u);
+  EXPECT_DOUBLE_EQ(ref.body["t"][4].get<double>(), 12.0);
+  // circle_pentagon.json: V = 0.5 m/s, ω = 0.1 rad/s from the origin: radius 5 m about (0, 5).
+  for (std::size_t k = 0; k < 5; ++k)
+    EXPECT_NEAR(std::hypot(ref.body["x"][k].get<double>(), ref.body["y"][k].get<double>() - 5), 5, 1e-9);
+  EXPECT_EQ(tb_.get("/api/experiments/9/scenario").status, 404);
+  EXPECT_EQ(tb_.get("/api/experiments/9/reference").status, 404);
+  EXPECT_EQ(tb_.get("/api/experiments/1/reference?points=0").status, 400);
+}
+
+}  // namespace
+}  // namespace testbed::it
