@@ -111,12 +111,14 @@ void add_scenario_routes(Router& router, fs::path dir) {
 
   router.add("POST", "/api/scenarios/check", [](const HttpRequest& req) {
     if (req.body.empty()) return json_error(400, "the request body must be a scenario (JSON)");
+    // The check itself succeeds either way (200): a page validating as the user types
+    // gets its answer without a failed request in the browser's console.
     try {
       json out = summary(sim::parse_scenario_text(req.body, "scenario"));
       out["ok"] = true;
       return json_response(200, out);
     } catch (const sim::ScenarioError& e) {
-      return scenario_error(e);
+      return json_response(200, {{"ok", false}, {"error", e.what()}, {"path", e.path()}, {"detail", e.detail()}});
     }
   });
 

@@ -25,7 +25,8 @@ HttpResponse scenario_error(const sim::ScenarioError& e);
 // Adds GET /api/scenarios (the *.json files of `dir`, with name, title, agents, duration
 // and reference type; a file that does not parse is listed with its error),
 // GET /api/scenarios/{name} (the file's JSON), POST /api/scenarios/check (200 with a
-// summary, or the 400 of POST /api/experiments) and POST /api/scenarios/reference.
+// summary and "ok": true, or "ok": false with the error, path and detail that
+// POST /api/experiments would answer with 400) and POST /api/scenarios/reference.
 void add_scenario_routes(Router& router, std::filesystem::path dir);
 
 }  // namespace testbed::server

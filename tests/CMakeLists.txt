@@ -1,5 +1,6 @@
 # Every tests/<module>/*_test.cpp is one GoogleTest executable.
-# Folder decides the label: control/ and sim/ are `unit`; integration/ is `integration`.
+# Folder decides the label: control/ and sim/ are `unit`; integration/ is `integration`;
+# browser/ is `browser`.
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
@@ -46,4 +47,6 @@ endif()
 if(TARGET testbed-server AND TARGET testbed-robot)
   find_package(Boost 1.74 REQUIRED COMPONENTS system)
   testbed_add_tests(integration integration "db;Boost::boost;Boost::system;nlohmann_json::nlohmann_json")
+  # The dashboard in headless Chromium (playwright-core from web/node_modules).
+  testbed_add_tests(browser browser "db;Boost::boost;Boost::system;nlohmann_json::nlohmann_json")
 endif()

@@ -114,10 +114,11 @@ TEST_F(DashboardRoutes, CheckAnswersLikeCreateWithoutCreating) {
   json bad = json::parse(good);
   bad["agents"][0]["offset"] = "wide";
   const HttpResponse no = call("POST", "/api/scenarios/check", bad.dump());
-  EXPECT_EQ(no.status, 400);
+  EXPECT_EQ(no.status, 200);
+  EXPECT_EQ(body_of(no)["ok"], false);
   EXPECT_EQ(body_of(no)["path"], "agents[0].offset");
   EXPECT_NE(body_of(no)["error"].get<std::string>().find("agents[0].offset"), std::string::npos);
-  EXPECT_EQ(call("POST", "/api/scenarios/check", "{not json").status, 400);
+  EXPECT_EQ(body_of(call("POST", "/api/scenarios/check", "{not json"))["ok"], false);
   EXPECT_EQ(call("POST", "/api/scenarios/check", "").status, 400);
 }
 
