@@ -228,6 +228,10 @@ try {
 }
 if (failed) {
   console.error(`[browser] ${name}: FAILED: ${failed instanceof Failure ? failed.message : failed.stack}`);
+  // What the server said of the robots at the end, to tell a page problem from a robot one.
+  const robots = await api('GET', '/api/robots').catch(() => null);
+  for (const r of robots?.json ?? [])
+    console.error(`[browser] robot ${r.name}: link ${r.link}, mode ${r.state?.mode}, v ${r.state?.v}, overruns ${r.state?.overruns}`);
   if (problems.length) console.error(problems.join('\n'));
   process.exit(1);
 }

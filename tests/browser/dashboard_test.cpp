@@ -24,14 +24,18 @@ class Dashboard : public ::testing::Test {
     // short one that finishes within a few seconds at the test's time scale.
     const fs::path dir = bed_.dir() / "scenarios";
     fs::create_directories(dir);
+    // Time scale 2 and a 200 Hz loop keep the daemons well inside their deadlines on a
+    // busy 2-core machine (the page is under test here, not the control loop).
     nlohmann::json pentagon = load_json(source("scenarios/circle_pentagon.json"));
     pentagon["name"] = "browser-pentagon";
     pentagon["duration"] = 120.0;
+    pentagon["control_rate"] = 200;
+    pentagon["log_rate"] = 50;
     std::ofstream(dir / "browser_pentagon.json") << pentagon.dump(2);
     pentagon["name"] = "browser-short";
-    pentagon["duration"] = 12.0;
+    pentagon["duration"] = 8.0;
     std::ofstream(dir / "browser_short.json") << pentagon.dump(2);
-    bed_.start_server({"--time-scale", "4", "--web", source("web"), "--scenarios", dir.string(), "--quiet"});
+    bed_.start_server({"--time-scale", "2", "--web", source("web"), "--scenarios", dir.string(), "--quiet"});
     robots_ = std::make_unique<Process>(
         std::vector<std::string>{bin("testbed-robot"), "--fleet", "4", "--name-prefix", "a", "--server",
                                  "127.0.0.1:" + std::to_string(bed_.udp_port())},
