@@ -15,3 +15,10 @@ if(TARGET db)
   add_executable(bench-store store_bench.cpp)
   target_link_libraries(bench-store PRIVATE db)
 endif()
+
+# WebSocket fan-out (issue 5): Beast clients of GET /ws, run by bench/fanout.sh.
+if(TARGET server_lib)
+  find_package(Boost 1.74 REQUIRED COMPONENTS system)
+  add_executable(bench-ws-fanout ws_fanout.cpp)
+  target_link_libraries(bench-ws-fanout PRIVATE Boost::boost Boost::system Threads::Threads)
+endif()

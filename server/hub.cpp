@@ -139,6 +139,7 @@ void Hub::on_state(RobotLink& link, std::uint32_t seq, const protocol::State& s)
   }
   link.state = s;
   link.state_seq = seq;
+  link.state_arrival_ns = link.last_seen_ns;  // the datagram's arrival (on_datagram's now)
   link.latency.used(s.input_seq, link.last_seen_ns);
   ++link.states;
   link.rtt_ns = s.rtt_ns;
@@ -573,6 +574,11 @@ ApiReply Hub::experiments() const {
     list.push_back(j);
   }
   return {200, list};
+}
+
+void Hub::state_arrivals(std::vector<std::int64_t>& arrivals_ns) const {
+  for (const RobotLink* l : registry_.all())
+    if (l->state) arrivals_ns.push_back(l->state_arrival_ns);
 }
 
 }  // namespace testbed::server

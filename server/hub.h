@@ -61,6 +61,9 @@ class Hub {
   // {"type": "snapshot", "t_wall", "experiment", "robots": [...]}: every robot's latest
   // state, its leader and the point it follows.
   nlohmann::json snapshot() const;
+  // Appends the arrival time (protocol::monotonic_ns) of the latest STATE of every robot
+  // that snapshot() shows with one (Telemetry::StateArrivals).
+  void state_arrivals(std::vector<std::int64_t>& arrivals_ns) const;
   // The current experiment (the running one, else the newest created, else the one that
   // ended last) as experiment(id) gives it, or null.
   nlohmann::json current_experiment() const;

@@ -173,6 +173,7 @@ int main(int argc, char** argv) {
       if (const auto t = weak.lock()) t->publish_event(event);
     });
     router.upgrade("/ws", server::websocket_upgrade_handler(telemetry));
+    server::add_telemetry_routes(router, telemetry, [&](auto& a) { hub->state_arrivals(a); });
     http.emplace(io, asio::ip::tcp::endpoint(addr, static_cast<unsigned short>(o.http_port)), router,
                  server::HttpLimits{}, &queries);
   } catch (const boost::system::system_error& e) {

@@ -55,6 +55,7 @@ struct RobotLink {
   InputLatency latency;
   std::optional<protocol::State> state;  // the newest STATE
   std::uint32_t state_seq = 0;
+  std::int64_t state_arrival_ns = 0;  // when it arrived (protocol::monotonic_ns) [ns]
 
   double loss_percent() const;
   // Records a datagram's sequence number; false if it is older than one already seen.

@@ -2,15 +2,30 @@
 
 #include <algorithm>
 #include <cmath>
+#include <ctime>
 #include <iostream>
+#include <numeric>
 #include <stdexcept>
 #include <string>
 #include <utility>
+
+#include "protocol/clock.h"
+#include "server/http_server.h"
 
 namespace testbed::server {
 
 namespace asio = boost::asio;
 using nlohmann::json;
+
+namespace {
+
+std::int64_t thread_cpu_ns() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
+}
+
+}  // namespace
 
 std::string dump_message(const json& message) {
   return message.dump(-1, ' ', false, json::error_handler_t::replace);
@@ -41,6 +56,45 @@ Telemetry::Telemetry(asio::io_context& io, TelemetryConfig config, SnapshotSourc
       std::max<std::size_t>(1, static_cast<std::size_t>(std::ceil(ticks / cfg_.history_max)));
   history_capacity_ =
       std::min(cfg_.history_max, static_cast<std::size_t>(std::ceil(ticks / history_stride_)));
+}
+
+// ---- latencies ----------------------------------------------------------------------
+
+LatencyRing::LatencyRing(std::size_t capacity) {
+  if (capacity < 1) throw std::invalid_argument("LatencyRing: capacity must be >= 1");
+  values_.resize(capacity);
+}
+
+void LatencyRing::add(double us) { values_[count_++ % values_.size()] = us; }
+
+LatencySummary LatencyRing::summary() const {
+  LatencySummary s;
+  s.count = count_;
+  const std::size_t n = size();
+  if (n == 0) return s;
+  std::vector<double> v(values_.begin(), values_.begin() + static_cast<long>(n));
+  auto rank = [&](double p) {  // nearest rank: ceil(p n / 100), 1-based
+    const auto r = static_cast<std::size_t>(std::ceil(p / 100 * static_cast<double>(n)));
+    const auto at = v.begin() + static_cast<long>(std::clamp<std::size_t>(r, 1, n) - 1);
+    std::nth_element(v.begin(), at, v.end());
+    return *at;
+  };
+  s.p50 = rank(50);
+  s.p99 = rank(99);
+  s.max = *std::max_element(v.begin(), v.end());
+  s.mean = std::accumulate(v.begin(), v.end(), 0.0) / static_cast<double>(n);
+  return s;
+}
+
+SnapshotLatency::SnapshotLatency(std::size_t state_capacity, std::size_t tick_capacity)
+    : states_(state_capacity), ticks_(tick_capacity) {}
+
+void SnapshotLatency::record(std::int64_t built_ns, std::span<const std::int64_t> arrivals_ns,
+                             std::int64_t sent_ns) {
+  for (const std::int64_t a : arrivals_ns)
+    if (a > last_built_ns_) states_.add(static_cast<double>(sent_ns - a) / 1e3);
+  ticks_.add(static_cast<double>(sent_ns - built_ns) / 1e3);
+  last_built_ns_ = built_ns;
 }
 
 // ---- the clock ----------------------------------------------------------------------
@@ -77,6 +131,7 @@ void Telemetry::stop() {
 // ---- messages -----------------------------------------------------------------------
 
 void Telemetry::tick() {
+  const std::int64_t built_ns = protocol::monotonic_ns(), cpu_ns = thread_cpu_ns();
   SharedMessage message;
   try {
     message = std::make_shared<const std::string>(dump_message(snapshot_()));
@@ -84,12 +139,21 @@ void Telemetry::tick() {
     std::cerr << "telemetry: snapshot: " << e.what() << '\n';
     return;
   }
+  arrivals_.clear();
+  try {
+    if (state_arrivals_) state_arrivals_(arrivals_);
+  } catch (const std::exception& e) {  // the snapshot still goes out, unmeasured
+    std::cerr << "telemetry: state arrivals: " << e.what() << '\n';
+    arrivals_.clear();
+  }
   if (stats_.snapshots++ % history_stride_ == 0) {
     history_.push_back(message);
     while (history_.size() > history_capacity_) history_.pop_front();
   }
   hello_.reset();
   broadcast(message, false);
+  latency_.record(built_ns, arrivals_, protocol::monotonic_ns());
+  tick_cpu_.add(static_cast<double>(thread_cpu_ns() - cpu_ns) / 1e3);
 }
 
 void Telemetry::publish_event(const json& event) {
@@ -172,6 +236,40 @@ Telemetry::Stats Telemetry::stats() const {
     if (auto sink = weak.lock()) s.dropped += sink->dropped();
   s.clients = clients();
   return s;
+}
+
+// ---- GET /api/telemetry --------------------------------------------------------------
+
+namespace {
+
+json to_json(const LatencySummary& s) {
+  return {{"p50", s.p50}, {"p99", s.p99}, {"max", s.max}, {"mean", s.mean}, {"count", s.count}};
+}
+
+}  // namespace
+
+json telemetry_report(const Telemetry& telemetry) {
+  const Telemetry::Stats s = telemetry.stats();
+  return {{"rate_hz", telemetry.config().rate_hz},
+          {"clients", s.clients},
+          {"snapshots", s.snapshots},
+          {"events", s.events},
+          {"hellos", s.hellos},
+          {"dropped", s.dropped},
+          {"state_to_snapshot_us", to_json(telemetry.latency().state_to_snapshot())},
+          {"tick_us", to_json(telemetry.latency().tick())},
+          {"tick_cpu_us", to_json(telemetry.tick_cpu())}};
+}
+
+void add_telemetry_routes(Router& router, const std::shared_ptr<Telemetry>& telemetry,
+                          Telemetry::StateArrivals arrivals) {
+  if (!telemetry) throw std::invalid_argument("add_telemetry_routes: no telemetry");
+  telemetry->set_state_arrivals(std::move(arrivals));
+  router.add("GET", "/api/telemetry", [weak = std::weak_ptr(telemetry)](const HttpRequest&) {
+    const auto t = weak.lock();
+    return t ? json_response(200, telemetry_report(*t))
+             : json_error(503, "the telemetry feed has stopped");
+  });
 }
 
 }  // namespace testbed::server

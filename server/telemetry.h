@@ -5,8 +5,19 @@
 // once and the same shared_ptr<const std::string> goes to every client; clients sit behind
 // TelemetrySink (a WebSocket session, or a fake in tests) and each queues on its own, so a
 // slow one slows nobody else. The message shapes are in docs/api.md ("WebSocket /ws").
+//
+// It also measures itself (GET /api/telemetry): how long a robot's STATE waits from its
+// arrival at the server until a snapshot holding it has been handed to every client, and
+// how long a tick takes, in wall and in CPU time. Telemetry knows nothing of the hub: right after
+// the snapshot it asks an optional StateArrivals callback for the arrival times of the states that
+// snapshot holds (Hub::state_arrivals), and reads the monotonic clock before building and
+// after handing the snapshot over. SnapshotLatency (times passed in: no clock, no IO)
+// counts each state once, in the first snapshot built after it arrived, and keeps the
+// latencies in fixed rings. Everything runs on the io thread, so a state that arrived
+// before a snapshot was built is in it, and one that arrived after is not.
 #pragma once
 
+#include <algorithm>
 #include <boost/asio/io_context.hpp>
 #include <boost/asio/steady_timer.hpp>
 #include <chrono>
@@ -14,9 +25,12 @@
 #include <cstdint>
 #include <deque>
 #include <functional>
+#include <limits>
 #include <memory>
 #include <nlohmann/json.hpp>
+#include <span>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "server/send_queue.h"
@@ -35,6 +49,58 @@ struct TelemetrySink {
   virtual void close() {}
 };
 
+class Router;  // server/http_server.h
+
+// Percentiles of the values a LatencyRing holds, and how many it was given in all.
+struct LatencySummary {
+  double p50 = 0, p99 = 0, max = 0, mean = 0;  // over the values held [µs]; 0 without any
+  std::uint64_t count = 0;                     // values recorded since the start, held or not
+};
+
+// The last `capacity` latencies in a ring allocated once: the newest overwrites the oldest,
+// so the memory never grows. No clock, no IO.
+class LatencyRing {
+ public:
+  explicit LatencyRing(std::size_t capacity);  // capacity >= 1, else std::invalid_argument
+  void add(double us);                         // a latency [µs]
+  std::size_t size() const {                   // values held, <= capacity
+    return static_cast<std::size_t>(std::min<std::uint64_t>(count_, values_.size()));
+  }
+  std::size_t capacity() const { return values_.size(); }
+  std::uint64_t count() const { return count_; }
+  // Nearest-rank percentiles of the values held (p_k is the smallest value with at least
+  // k % of them at or below it); O(size), a copy of the values.
+  LatencySummary summary() const;
+
+ private:
+  std::vector<double> values_;
+  std::uint64_t count_ = 0;  // the next value goes to values_[count_ % capacity]
+};
+
+// The bookkeeping of the feed's latencies, with every time passed in (monotonic clock,
+// protocol::monotonic_ns) so that tests run without a clock.
+class SnapshotLatency {
+ public:
+  // Keeps the last `state_capacity` state latencies (5 s of 100 robots at 20 Hz) and the
+  // last `tick_capacity` ticks (10 s at 20 Hz); both >= 1.
+  explicit SnapshotLatency(std::size_t state_capacity = 10'000, std::size_t tick_capacity = 200);
+  // A snapshot built at `built_ns` holds the latest states of the robots, which arrived at
+  // `arrivals_ns`; it was handed to every client (queued or written to its socket) at
+  // `sent_ns`. A state that arrived after the previous recorded snapshot was built enters
+  // a snapshot for the first time and adds sent_ns - arrival; an older one, already sent,
+  // adds nothing. The tick's own time, sent_ns - built_ns, goes to tick().
+  // Precondition: built_ns <= sent_ns, and built_ns not before the previous call's.
+  void record(std::int64_t built_ns, std::span<const std::int64_t> arrivals_ns,
+              std::int64_t sent_ns);
+  LatencySummary state_to_snapshot() const { return states_.summary(); }  // [µs]
+  LatencySummary tick() const { return ticks_.summary(); }                // [µs]
+  std::size_t states_held() const { return states_.size(); }
+
+ private:
+  LatencyRing states_, ticks_;
+  std::int64_t last_built_ns_ = std::numeric_limits<std::int64_t>::min();  // none yet
+};
+
 struct TelemetryConfig {
   double rate_hz = 20;            // snapshots per second, [1, 100]
   double history_s = 10;          // how far back hello's history reaches [s], (0, 60]
@@ -50,6 +116,10 @@ class Telemetry : public std::enable_shared_from_this<Telemetry> {
   using SnapshotSource = std::function<nlohmann::json()>;
   // The current experiment as GET /api/experiments/N shows it, or null (Hub::current_experiment).
   using ExperimentSource = std::function<nlohmann::json()>;
+  // Appends to `arrivals_ns` the arrival times (protocol::monotonic_ns) of the latest STATE
+  // of every robot in the snapshot just taken (Hub::state_arrivals); called right after
+  // SnapshotSource, in the same tick.
+  using StateArrivals = std::function<void(std::vector<std::int64_t>& arrivals_ns)>;
 
   // Throws std::invalid_argument for a bad config. Own it by shared_ptr (start() needs it).
   Telemetry(boost::asio::io_context& io, TelemetryConfig config, SnapshotSource snapshot,
@@ -61,7 +131,8 @@ class Telemetry : public std::enable_shared_from_this<Telemetry> {
   void start();
   // Cancels the timer and closes every client; later add() calls are refused.
   void stop();
-  // One snapshot now: serialized once, kept in the history, sent to every client.
+  // One snapshot now: serialized once, kept in the history, sent to every client; then its
+  // latencies are recorded (latency()).
   void tick();
   // `event` ({"type": "event", ...}): serialized once, sent to every client, never dropped.
   void publish_event(const nlohmann::json& event);
@@ -87,6 +158,13 @@ class Telemetry : public std::enable_shared_from_this<Telemetry> {
   Stats stats() const;
   const TelemetryConfig& config() const { return cfg_; }
 
+  // Without it (the default) no state-to-snapshot latency is recorded, only the ticks'.
+  void set_state_arrivals(StateArrivals arrivals) { state_arrivals_ = std::move(arrivals); }
+  const SnapshotLatency& latency() const { return latency_; }
+  // The io thread's CPU time in each of the last 200 ticks [µs] (CLOCK_THREAD_CPUTIME_ID):
+  // what a tick costs without the time the thread waited for a core.
+  LatencySummary tick_cpu() const { return tick_cpu_.summary(); }
+
  private:
   void schedule();
   void broadcast(const SharedMessage& message, bool is_event);
@@ -104,9 +182,23 @@ class Telemetry : public std::enable_shared_from_this<Telemetry> {
   SharedMessage hello_;  // cached until the next tick or event
   Stats stats_;
   bool stopped_ = false;
+  StateArrivals state_arrivals_;
+  std::vector<std::int64_t> arrivals_;  // the current tick's, reused
+  SnapshotLatency latency_;
+  LatencyRing tick_cpu_{200};
 };
 
 // JSON text for the feed: invalid UTF-8 (a robot name, say) is replaced, never thrown.
 std::string dump_message(const nlohmann::json& message);
+
+// The body of GET /api/telemetry (docs/api.md): {"rate_hz", "clients", "snapshots",
+// "events", "hellos", "dropped", "state_to_snapshot_us" and "tick_us": {"p50", "p99",
+// "max", "mean", "count"}, and "tick_cpu_us" likewise}.
+nlohmann::json telemetry_report(const Telemetry& telemetry);
+
+// Adds GET /api/telemetry and installs `arrivals` as telemetry's StateArrivals (in
+// testbed-server, the hub's). Holds telemetry weakly: 503 once it is gone.
+void add_telemetry_routes(Router& router, const std::shared_ptr<Telemetry>& telemetry,
+                          Telemetry::StateArrivals arrivals);
 
 }  // namespace testbed::server

@@ -1,16 +1,21 @@
 // Tests server/telemetry.* with fake sinks (no sockets): one serialization per message for
-// every client, hello and its history, the client limit, stop, bad sources, the timer; then
-// Hub::snapshot, Hub::current_experiment and the event hook from a Hub on loopback UDP.
+// every client, hello and its history, the client limit, stop, bad sources, the timer; the
+// latency bookkeeping on made-up times (percentiles, the ring's bound, only states new to a
+// snapshot counted) and GET /api/telemetry; then Hub::snapshot, Hub::current_experiment,
+// Hub::state_arrivals and the event hook from a Hub on loopback UDP.
 #include "server/telemetry.h"
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <array>
 #include <boost/asio/ip/udp.hpp>
 #include <chrono>
 #include <cmath>
 #include <fstream>
 #include <memory>
+#include <numeric>
+#include <random>
 #include <sstream>
 #include <stdexcept>
 #include <string>
@@ -18,6 +23,7 @@
 
 #include "protocol/clock.h"
 #include "protocol/messages.h"
+#include "server/http_server.h"
 #include "server/hub.h"
 
 namespace testbed::server {
@@ -215,6 +221,178 @@ TEST(Telemetry, BadConfigOrSourcesOrOwnershipThrow) {
   EXPECT_THROW(unowned.start(), std::logic_error);
 }
 
+// ---- latencies ------------------------------------------------------------------------
+
+TEST(LatencyRing, NearestRankPercentilesOfTheValuesHeld) {
+  LatencyRing ring(1000);
+  EXPECT_EQ(ring.summary().count, 0u);  // nothing yet: zeros
+  EXPECT_EQ(ring.summary().p50, 0.0);
+  std::vector<double> v(100);
+  std::iota(v.begin(), v.end(), 1.0);  // 1..100, in a shuffled order
+  std::shuffle(v.begin(), v.end(), std::mt19937(7));
+  for (const double x : v) ring.add(x);
+  const LatencySummary s = ring.summary();
+  EXPECT_EQ(s.p50, 50.0);  // the smallest value with at least half of them at or below it
+  EXPECT_EQ(s.p99, 99.0);
+  EXPECT_EQ(s.max, 100.0);
+  EXPECT_DOUBLE_EQ(s.mean, 50.5);
+  EXPECT_EQ(s.count, 100u);
+  LatencyRing one(4);
+  one.add(7.5);
+  EXPECT_EQ(one.summary().p50, 7.5);
+  EXPECT_EQ(one.summary().p99, 7.5);
+  EXPECT_THROW(LatencyRing(0), std::invalid_argument);
+}
+
+TEST(LatencyRing, HoldsOnlyTheLastCapacityValues) {
+  LatencyRing ring(10);
+  for (int i = 1; i <= 25; ++i) ring.add(i);
+  EXPECT_EQ(ring.size(), 10u);  // 16..25; 1..15 were overwritten
+  EXPECT_EQ(ring.capacity(), 10u);
+  const LatencySummary s = ring.summary();
+  EXPECT_EQ(s.count, 25u);  // every value ever given
+  EXPECT_EQ(s.p50, 20.0);
+  EXPECT_EQ(s.p99, 25.0);
+  EXPECT_EQ(s.max, 25.0);
+  EXPECT_DOUBLE_EQ(s.mean, 20.5);
+}
+
+TEST(SnapshotLatency, CountsAStateOnlyInTheFirstSnapshotThatHoldsIt) {
+  SnapshotLatency l;
+  // Robots a and b; their latest states arrived at 100 and 900 ns; built at 1000, sent at 1500.
+  l.record(1000, std::vector<std::int64_t>{100, 900}, 1500);
+  EXPECT_EQ(l.state_to_snapshot().count, 2u);
+  EXPECT_DOUBLE_EQ(l.state_to_snapshot().max, 1.4);  // [µs]
+  // Neither has sent anything new: the next snapshot holds the same states again.
+  l.record(2000, std::vector<std::int64_t>{100, 900}, 2500);
+  EXPECT_EQ(l.state_to_snapshot().count, 2u);
+  // a's new state arrived at 2100, after that snapshot was built.
+  l.record(3000, std::vector<std::int64_t>{2100, 900}, 3100);
+  EXPECT_EQ(l.state_to_snapshot().count, 3u);
+  // b's state of 3800 is new; a's of 2100 went out at 3100 already.
+  l.record(4000, std::vector<std::int64_t>{2100, 3800}, 4200);
+  const LatencySummary s = l.state_to_snapshot();
+  EXPECT_EQ(s.count, 4u);
+  EXPECT_DOUBLE_EQ(s.p50, 0.6);  // of 1.4, 0.6, 1.0 and 0.4 µs
+  EXPECT_DOUBLE_EQ(s.max, 1.4);
+  EXPECT_DOUBLE_EQ(s.mean, 0.85);
+  // A snapshot of robots that have no state yet adds nothing but its tick.
+  l.record(5000, {}, 5050);
+  EXPECT_EQ(l.state_to_snapshot().count, 4u);
+  const LatencySummary t = l.tick();  // 0.5, 0.5, 0.1, 0.2, 0.05 µs
+  EXPECT_EQ(t.count, 5u);
+  EXPECT_DOUBLE_EQ(t.p50, 0.2);
+  EXPECT_DOUBLE_EQ(t.max, 0.5);
+}
+
+TEST(SnapshotLatency, KeepsTheLastTenThousandStates) {
+  SnapshotLatency l;
+  std::vector<std::int64_t> arrivals(12'000);
+  std::iota(arrivals.begin(), arrivals.end(), std::int64_t{0});  // 0..11 999 ns, all new
+  l.record(20'000, arrivals, 20'000);
+  EXPECT_EQ(l.states_held(), 10'000u);
+  const LatencySummary s = l.state_to_snapshot();
+  EXPECT_EQ(s.count, 12'000u);
+  EXPECT_DOUBLE_EQ(s.max, 18.0);  // the oldest held arrived at 2000 ns: 18 µs before 20 000
+}
+
+// The Fixture's telemetry with a fake hub: the arrival times of its robots' latest states.
+struct ArrivalsFixture : Fixture {
+  ArrivalsFixture() {
+    telemetry->set_state_arrivals([this](std::vector<std::int64_t>& a) {
+      if (fail) throw std::runtime_error("no arrivals");
+      a.insert(a.end(), arrivals.begin(), arrivals.end());
+    });
+  }
+  std::vector<std::int64_t> arrivals;
+  bool fail = false;
+};
+
+TEST(Telemetry, MeasuresEachStateFromItsArrivalUntilItsFirstSnapshotWasHandedOver) {
+  ArrivalsFixture f;
+  auto a = std::make_shared<FakeSink>();
+  f.telemetry->add(a);
+  const std::int64_t before = protocol::monotonic_ns();
+  f.arrivals = {before, before};
+  f.telemetry->tick();
+  const std::int64_t after = protocol::monotonic_ns();
+  LatencySummary s = f.telemetry->latency().state_to_snapshot();
+  EXPECT_EQ(s.count, 2u);
+  EXPECT_GE(s.p50, 0.0);
+  EXPECT_LE(s.max, static_cast<double>(after - before) * 1e-3);
+  f.telemetry->tick();  // the same states: nothing new
+  EXPECT_EQ(f.telemetry->latency().state_to_snapshot().count, 2u);
+  f.arrivals[1] = protocol::monotonic_ns();  // one robot sent a new one
+  f.telemetry->tick();
+  EXPECT_EQ(f.telemetry->latency().state_to_snapshot().count, 3u);
+  EXPECT_EQ(f.telemetry->latency().tick().count, 3u);
+  EXPECT_EQ(a->got.size(), 4u);  // hello and the three snapshots
+}
+
+TEST(Telemetry, ASnapshotNotSentCountsNothingAndBrokenArrivalsStillSendIt) {
+  asio::io_context io;
+  bool snapshot_fails = true;
+  auto t = std::make_shared<Telemetry>(
+      io, TelemetryConfig{},
+      [&]() -> json {
+        if (snapshot_fails) throw std::runtime_error("no snapshot");
+        return json::object();
+      },
+      [] { return json(); });
+  std::vector<std::int64_t> arrivals{protocol::monotonic_ns()};
+  bool arrivals_fail = false;
+  t->set_state_arrivals([&](std::vector<std::int64_t>& a) {
+    if (arrivals_fail) throw std::runtime_error("no arrivals");
+    a = arrivals;
+  });
+  t->tick();  // no snapshot went out: the state is still new
+  EXPECT_EQ(t->latency().state_to_snapshot().count, 0u);
+  EXPECT_EQ(t->latency().tick().count, 0u);
+  snapshot_fails = false;
+  t->tick();
+  EXPECT_EQ(t->latency().state_to_snapshot().count, 1u);
+  arrivals_fail = true;
+  arrivals[0] = protocol::monotonic_ns();
+  EXPECT_NO_THROW(t->tick());
+  EXPECT_EQ(t->stats().snapshots, 2u);  // sent, unmeasured
+  EXPECT_EQ(t->latency().state_to_snapshot().count, 1u);
+  EXPECT_EQ(t->latency().tick().count, 2u);
+}
+
+TEST(Telemetry, ApiTelemetryReportsTheCountersAndLatencies) {
+  Fixture f({.rate_hz = 25});
+  Router router;
+  add_telemetry_routes(router, f.telemetry,
+                       [](std::vector<std::int64_t>& a) { a.push_back(protocol::monotonic_ns()); });
+  auto a = std::make_shared<FakeSink>(), b = std::make_shared<FakeSink>();
+  f.telemetry->add(a);
+  f.telemetry->add(b);
+  a->drops = 2;
+  f.telemetry->tick();
+  f.telemetry->publish_event({{"type", "event"}});
+  HttpRequest request;
+  request.method = "GET";
+  request.target = "/api/telemetry";
+  HttpResponse response = router.dispatch(request);
+  ASSERT_EQ(response.status, 200);
+  const json body = json::parse(response.body);
+  EXPECT_EQ(body["rate_hz"], 25.0);
+  EXPECT_EQ(body["clients"], 2);
+  EXPECT_EQ(body["snapshots"], 1);
+  EXPECT_EQ(body["events"], 1);
+  EXPECT_EQ(body["hellos"], 1);
+  EXPECT_EQ(body["dropped"], 2);
+  for (const char* k : {"state_to_snapshot_us", "tick_us", "tick_cpu_us"}) {
+    EXPECT_EQ(body[k]["count"], 1) << k;
+    for (const char* p : {"p50", "p99", "max", "mean"})
+      EXPECT_GE(body[k][p].get<double>(), 0.0) << k;
+  }
+  f.telemetry.reset();
+  response = router.dispatch(request);
+  EXPECT_EQ(response.status, 503);
+  EXPECT_THROW(add_telemetry_routes(router, nullptr, {}), std::invalid_argument);
+}
+
 // ---- the hub's side --------------------------------------------------------------------
 
 std::string circle_pentagon() {
@@ -350,6 +528,24 @@ TEST_F(HubSnapshot, RobotsWithTheirStateLeaderAndLeaderPoint) {
   EXPECT_TRUE(r3["x"].is_null());
   EXPECT_TRUE(r9["leader"].is_null());
   EXPECT_TRUE(r9["leader_point"].is_null());
+}
+
+TEST_F(HubSnapshot, StateArrivalsAreThoseOfTheRobotsLatestStates) {
+  hub_.start();
+  Daemon& a1 = join("a1");
+  join("a3");  // no STATE: not in the arrivals
+  std::vector<std::int64_t> arrivals;
+  hub_.state_arrivals(arrivals);
+  EXPECT_TRUE(arrivals.empty());
+  const std::int64_t before = protocol::monotonic_ns();
+  protocol::State st;
+  st.x = 1.5;
+  send(a1, st);
+  run_until([&] { return !robot(hub_.snapshot(), "a1")["x"].is_null(); });
+  hub_.state_arrivals(arrivals);
+  ASSERT_EQ(arrivals.size(), 1u);
+  EXPECT_GE(arrivals[0], before);
+  EXPECT_LE(arrivals[0], protocol::monotonic_ns());
 }
 
 }  // namespace
