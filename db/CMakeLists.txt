@@ -12,9 +12,12 @@ add_library(db
   store_statements.cpp
   writer.cpp
   export.cpp
-  stats.cpp)
+  stats.cpp
+  identify.cpp)
 target_include_directories(db PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(db PUBLIC SQLite::SQLite3 Threads::Threads nlohmann_json::nlohmann_json)
+target_link_libraries(db PUBLIC SQLite::SQLite3 Threads::Threads nlohmann_json::nlohmann_json
+                      PRIVATE Eigen3::Eigen)
 
 add_executable(testbed-db testbed_db_main.cpp)
-target_link_libraries(testbed-db PRIVATE db)
+# sim: `identify --out` checks the robot file it writes with sim::load_robot_file.
+target_link_libraries(testbed-db PRIVATE db sim)

@@ -13,8 +13,10 @@
 #include <vector>
 
 #include "db/export.h"
+#include "db/identify.h"
 #include "db/stats.h"
 #include "db/store.h"
+#include "sim/scenario.h"
 
 namespace {
 
@@ -31,8 +33,11 @@ constexpr const char* kUsage =
     "  compare ID1 ID2                     two experiments' stats side by side\n"
     "  note ID TEXT                        set its notes\n"
     "  tag ID TAG                          add a tag\n"
+    "  identify ID --agent A [--from T0] [--to T1] [--window S] [--out ROBOT.json]\n"
+    "                                      fit m, eta, J, gamma to its torques, v and omega;\n"
+    "                                      --out writes a robot parameter file\n"
     "  --db FILE: the store (default testbed.db); --json: machine-readable output.\n"
-    "  Exit codes: 0 ok, 1 not found, 2 bad usage.\n";
+    "  Exit codes: 0 ok, 1 not found, 2 bad usage, 3 too little excitation to identify.\n";
 
 struct Usage : std::runtime_error {
   using std::runtime_error::runtime_error;
@@ -40,6 +45,8 @@ struct Usage : std::runtime_error {
 struct NotFound : std::runtime_error {
   using std::runtime_error::runtime_error;
 };
+
+constexpr int kNotIdentified = 3;  // identify: too little excitation, no estimates
 
 std::int64_t to_id(const std::string& s) {
   std::size_t n = 0;
@@ -50,6 +57,19 @@ std::int64_t to_id(const std::string& s) {
     n = 0;
   }
   if (n != s.size() || v <= 0) throw Usage("expected an experiment id (a positive whole number), got '" + s + "'");
+  return v;
+}
+
+double to_number(const std::string& flag, const std::string& s) {
+  std::size_t n = 0;
+  double v = 0;
+  try {
+    v = std::stod(s, &n);
+  } catch (const std::exception&) {
+    n = 0;
+  }
+  if (n != s.size() || !std::isfinite(v))
+    throw Usage(flag + ": expected a number, got '" + s + "'");
   return v;
 }
 
@@ -235,6 +255,116 @@ int cmd_compare(const Store& s, bool as_json, std::int64_t a, std::int64_t b) {
   return 0;
 }
 
+AgentRecord must_get_agent(const Store& s, std::int64_t id, const std::string& agent) {
+  for (const AgentRecord& a : s.agents(id))
+    if (a.agent == agent) return a;
+  throw NotFound("experiment " + std::to_string(id) + " has no agent '" + agent + "'");
+}
+
+// `s` padded with spaces to `width` characters on screen (UTF-8: "m²" is two).
+std::string pad(const std::string& s, std::size_t width, bool right = true) {
+  std::size_t n = 0;
+  for (const char c : s) n += (static_cast<unsigned char>(c) & 0xC0) != 0x80;
+  const std::string fill(n < width ? width - n : 0, ' ');
+  return right ? fill + s : s + fill;
+}
+
+void print_identification(const Identification& id, const ExperimentRecord& e,
+                          const std::string& agent) {
+  std::printf("experiment %lld (%s), agent %s: %d samples, t = %.3f to %.3f s\n",
+              static_cast<long long>(e.id), e.name.c_str(), agent.c_str(), id.samples, id.t0,
+              id.t1);
+  std::printf("  inputs: %s; %s; windows of %.3g s\n",
+              id.input == "torques" ? "u1, u2 from the wheel torques and the stored l, r"
+                                    : "u1, u2 as logged",
+              id.hold == InputHold::kZeroOrderHold
+                  ? "held between samples (zero-order hold)"
+                  : "integrated by Simpson's rule (logged slower than controlled)",
+              id.window);
+  auto row = [](const std::string& label, const std::string& value, const std::string& ci,
+                const std::string& stored, const std::string& err) {
+    std::printf("  %s %s   %s %s %s\n", pad(label, 16, false).c_str(), pad(value, 10).c_str(),
+                pad(ci, 22, false).c_str(), pad(stored, 9).c_str(), pad(err, 10).c_str());
+  };
+  row("parameter", "estimate", "95 % CI", "stored", "vs stored");
+  for (const EquationFit* f : {&id.linear, &id.angular})
+    for (const ParameterEstimate* p : {&f->inertia, &f->friction}) {
+      const std::string label = p->name + " [" + p->unit + "]";
+      const std::string stored = p->stored ? fmt(*p->stored) : "-";
+      if (!f->identified) {
+        row(label, "-", "(not identified)", stored, "-");
+        continue;
+      }
+      char ci[64], err[32] = "-";
+      std::snprintf(ci, sizeof ci, "[%.4g, %.4g]", p->ci_low, p->ci_high);
+      if (p->stored && *p->stored != 0)
+        std::snprintf(err, sizeof err, "%+.2f %%", 100 * (p->value / *p->stored - 1));
+      row(label, fmt(p->value), ci, stored, err);
+    }
+  auto fit_row = [](const std::string& name, const std::string& windows,
+                    const std::string& left_out, const std::string& rms, const std::string& r2,
+                    const std::string& cond) {
+    std::printf("  %s %s %s %s %s %s\n", pad(name, 10, false).c_str(), pad(windows, 8).c_str(),
+                pad(left_out, 9).c_str(), pad(rms, 15).c_str(), pad(r2, 8).c_str(),
+                pad(cond, 10).c_str());
+  };
+  fit_row("equation", "windows", "left out", "residual RMS", "R²", "condition");
+  for (const EquationFit* f : {&id.linear, &id.angular}) {
+    char rms[32] = "-", r2[16] = "-", cond[16] = "-";
+    if (f->identified) {
+      std::snprintf(rms, sizeof rms, "%.3g %s", f->residual_rms, f == &id.linear ? "m/s" : "rad/s");
+      std::snprintf(r2, sizeof r2, "%.4f", f->r2);
+    }
+    if (std::isfinite(f->condition)) std::snprintf(cond, sizeof cond, "%.3g", f->condition);
+    fit_row(f->name, std::to_string(f->windows), std::to_string(f->unresolved), rms, r2, cond);
+  }
+}
+
+// The robot file: checked with the simulator's own parser before and after writing.
+void write_robot_file(const Identification& id, const AgentRecord& a, const std::string& path) {
+  const json robot = identified_robot(id, a.params);
+  testbed::sim::parse_robot_params(robot, path);
+  nlohmann::ordered_json file;  // in the order of docs/scenarios.md
+  for (const char* key : {"m", "J", "eta", "gamma", "l", "r", "max_torque"})
+    if (robot.contains(key)) file[key] = robot[key];
+  {
+    std::ofstream f(path, std::ios::binary);
+    if (!f || !(f << file.dump(2) << "\n")) throw std::runtime_error("cannot write " + path);
+  }
+  const testbed::control::RobotParams back = testbed::sim::load_robot_file(path);
+  if (back.m != id.linear.inertia.value || back.eta != id.linear.friction.value ||
+      back.J != id.angular.inertia.value || back.gamma != id.angular.friction.value)
+    throw std::runtime_error(path + ": the robot file does not read back as written");
+}
+
+int cmd_identify(const Store& s, bool as_json, std::int64_t id, const std::string& agent,
+                 const IdentifyOptions& options, const std::string& out_path) {
+  const ExperimentRecord e = must_get(s, id);
+  const AgentRecord a = must_get_agent(s, id, agent);
+  const Identification r = identify_agent(s, e, a, options);
+  if (as_json) {
+    json j = to_json(r);
+    j["experiment"] = id;
+    j["agent"] = a.agent;
+    j["robot_file"] = r.ok() && !out_path.empty() ? json(out_path) : json();
+    std::cout << j.dump(2) << "\n";
+  } else {
+    print_identification(r, e, a.agent);
+  }
+  if (!r.ok()) {
+    std::fprintf(stderr, "testbed-db: %s%s\n", r.message().c_str(),
+                 out_path.empty() ? "" : ("; " + out_path + " not written").c_str());
+    return kNotIdentified;
+  }
+  if (!out_path.empty()) {
+    write_robot_file(r, a, out_path);
+    if (!as_json)
+      std::printf("  wrote %s: robot %s with the identified m, eta, J, gamma\n",
+                  out_path.c_str(), a.robot.c_str());
+  }
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -244,6 +374,7 @@ int main(int argc, char** argv) {
   SampleFilter filter;
   ExportFormat format = ExportFormat::kCsv;
   int limit = 50, offset = 0;
+  IdentifyOptions ident;
   try {
     for (int i = 1; i < argc; ++i) {
       const std::string a = argv[i];
@@ -255,7 +386,12 @@ int main(int argc, char** argv) {
       else if (a == "--json") as_json = true;
       else if (a == "--agent") filter.agent = value();
       else if (a == "--out") out_path = value();
-      else if (a == "--format") {
+      else if (a == "--from") ident.from = to_number(a, value());
+      else if (a == "--to") ident.to = to_number(a, value());
+      else if (a == "--window") {
+        ident.window = to_number(a, value());
+        if (ident.window <= 0) throw Usage("--window: must be > 0 s");
+      } else if (a == "--format") {
         const std::string f = value();
         if (!parse_export_format(f, format)) throw Usage("--format: expected csv or json, got '" + f + "'");
       } else if (a == "--limit" || a == "--offset") {
@@ -272,8 +408,16 @@ int main(int argc, char** argv) {
     auto need = [&](std::size_t n) {
       if (args.size() != n + 1) throw Usage(cmd + ": expected " + std::to_string(n) + " argument" + (n == 1 ? "" : "s"));
     };
-    static const std::vector<std::string> known = {"list", "show", "export", "stats", "compare", "note", "tag"};
+    static const std::vector<std::string> known = {"list",    "show", "export", "stats",
+                                                   "compare", "note", "tag",    "identify"};
     if (std::find(known.begin(), known.end(), cmd) == known.end()) throw Usage("unknown command '" + cmd + "'");
+    if (cmd == "identify") {
+      need(1);
+      to_id(args[1]);
+      if (!filter.agent) throw Usage("identify: --agent A is required");
+      if (ident.from && ident.to && *ident.from > *ident.to)
+        throw Usage("identify: --from is after --to");
+    }
     if (!std::filesystem::exists(db))
       throw NotFound("no store at " + db + " (testbed-server --db or testbed-sim --db create one)");
     const bool writes = cmd == "note" || cmd == "tag";
@@ -283,6 +427,8 @@ int main(int argc, char** argv) {
     if (cmd == "export") return need(1), cmd_export(s, to_id(args[1]), filter, format, out_path);
     if (cmd == "stats") return need(1), cmd_stats(s, as_json, to_id(args[1]));
     if (cmd == "compare") return need(2), cmd_compare(s, as_json, to_id(args[1]), to_id(args[2]));
+    if (cmd == "identify")
+      return cmd_identify(s, as_json, to_id(args[1]), *filter.agent, ident, out_path);
     if (cmd == "note") {
       need(2);
       if (!s.set_notes(to_id(args[1]), args[2])) throw NotFound("no experiment " + args[1]);
