@@ -2,9 +2,11 @@
 
 #include <sys/socket.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <chrono>
 #include <cstdio>
+#include <cstring>
 #include <ctime>
 
 #include "protocol/clock.h"
@@ -26,6 +28,16 @@ void sleep_until(std::int64_t deadline_ns) {
               static_cast<long>(deadline_ns % 1'000'000'000)};
   while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr) == EINTR) {
   }
+}
+
+// Zero torque once per control period until `deadline`, then sleeps to it: a motor board's
+// command watchdog stays fed while the loop waits for an experiment's time 0.
+void hold_until(Drive& drive, std::int64_t deadline, std::int64_t period) {
+  for (std::int64_t t = monotonic_ns() + period; t < deadline; t += period) {
+    sleep_until(t);
+    drive.apply({});
+  }
+  sleep_until(deadline);
 }
 
 }  // namespace
@@ -69,6 +81,10 @@ void RobotDaemon::start() {
 void RobotDaemon::stop() {
   if (!running_.exchange(false)) return;
   if (control_.joinable()) control_.join();  // its last act is zero torque
+  log("stopped; datagrams in " + std::to_string(counters_.datagrams_in.load()) + ", rejected " +
+      std::to_string(counters_.rejected.load()) + ", stale " +
+      std::to_string(counters_.stale.load()) + ", duplicates " +
+      std::to_string(counters_.duplicates.load()));
   asio::post(io_, [this] {
     boost::system::error_code ec;
     timer_.cancel();
@@ -107,6 +123,12 @@ void RobotDaemon::arm_timer() {
                ? std::string(" (") + protocol::to_string(why) + ")"
                : std::string()));
     }
+    unsigned version = 0;
+    const DriveNote note = drive_note_.load(&version);
+    if (version != logged_note_) {
+      logged_note_ = version;
+      log(note.fault ? std::string("drive fault: ") + note.reason.data() : std::string("drive ok"));
+    }
     arm_timer();
   });
 }
@@ -128,6 +150,8 @@ void RobotDaemon::on_datagram(std::size_t n) {
   if (!d.ok() || d.header.sender != protocol::kServerId) return ++counters_.rejected, void();
   const std::uint32_t seq = d.header.seq;
   auto command = [&](Command c) {
+    if (const Freshness f = commands_seen_.take(seq); f != Freshness::kFresh)
+      return ++(f == Freshness::kDuplicate ? counters_.duplicates : counters_.stale), void();
     c.seq = seq;
     if (!commands_.push(c)) ++counters_.rejected;
   };
@@ -141,8 +165,8 @@ void RobotDaemon::on_datagram(std::size_t n) {
             return;
           }
           if (robot_id_.exchange(m.robot_id) != m.robot_id) log("welcomed as robot " + std::to_string(m.robot_id));
-          last_command_seq_ = 0;
-          last_input_seq_ = 0;  // a restarted server numbers from 1 again
+          commands_seen_.forget_sequence();  // a restarted server numbers from 1 again
+          inputs_seen_.forget_sequence();
           last_pong_ns_ = now;
         } else if constexpr (std::is_same_v<M, protocol::Assign>) {
           command({.kind = CommandKind::kAssign, .assign = m, .start = {}, .experiment = m.experiment, .seq = 0});
@@ -154,10 +178,6 @@ void RobotDaemon::on_datagram(std::size_t n) {
           command({.kind = CommandKind::kEstop, .assign = {}, .start = {}, .experiment = 0, .seq = 0});
         } else if constexpr (std::is_same_v<M, protocol::Reference> ||
                              std::is_same_v<M, protocol::LeaderState>) {
-          // Never use older data than we have: stale, duplicated and reordered
-          // datagrams are recognised by their sequence number.
-          if (seq <= last_input_seq_) return ++counters_.stale, void();
-          last_input_seq_ = seq;
           InputSample in;
           in.seq = seq;
           in.arrival_ns = now;
@@ -169,7 +189,11 @@ void RobotDaemon::on_datagram(std::size_t n) {
             in.kind = InputKind::kLeader;
             in.leader = m;
           }
-          input_.store(in);
+          // Never use older data than we have: stale, duplicated and reordered datagrams
+          // are recognised by their sequence number and time stamp.
+          if (const Freshness f = inputs_seen_.take(in); f != Freshness::kFresh)
+            return ++(f == Freshness::kDuplicate ? counters_.duplicates : counters_.stale), void();
+          (in.kind == InputKind::kLeader ? leader_ : reference_).store(in);
         } else if constexpr (std::is_same_v<M, protocol::Pong>) {
           clock_.add(m.ping_send_ns, m.ping_recv_ns, d.header.send_time_ns, now);
           rtt_ns_ = clock_.rtt_ns();
@@ -182,6 +206,17 @@ void RobotDaemon::on_datagram(std::size_t n) {
       d.message);
 }
 
+void RobotDaemon::publish_drive(const RobotAgent& agent, DriveNote& last) {
+  const bool fault = agent.drive_fault();
+  const char* why = fault ? agent.drive_fault_reason().c_str() : "";
+  if (fault == last.fault && std::strncmp(why, last.reason.data(), last.reason.size() - 1) == 0) return;
+  last.fault = fault;
+  last.faults = agent.drive_faults();
+  last.reason.fill(0);
+  std::strncpy(last.reason.data(), why, last.reason.size() - 1);
+  drive_note_.store(last);
+}
+
 void RobotDaemon::control_loop() {
   RobotAgent agent(cfg_.defaults, *drive_);
   std::int64_t period = 1'000'000'000 / agent.control_rate();
@@ -189,6 +224,7 @@ void RobotDaemon::control_loop() {
   const int fd = socket_.native_handle();
   const auto server = cfg_.server;
   std::array<std::uint8_t, protocol::kMaxDatagram> buf{};
+  DriveNote note;
   auto send_now = [&](const protocol::Message& msg) {
     protocol::Header h;
     h.sender = robot_id_.load();
@@ -200,6 +236,7 @@ void RobotDaemon::control_loop() {
   };
   while (running_) {
     while (auto c = commands_.pop()) {
+      c->now_ns = monotonic_ns();
       const bool ok = agent.handle(*c);
       const auto type = c->kind == CommandKind::kAssign  ? protocol::MsgType::kAssign
                         : c->kind == CommandKind::kStart ? protocol::MsgType::kStart
@@ -208,21 +245,27 @@ void RobotDaemon::control_loop() {
       send_now(protocol::Ack{type, c->seq, ok ? protocol::AckStatus::kOk : protocol::AckStatus::kRefused});
       period = static_cast<std::int64_t>(1e9 / (agent.control_rate() * agent.time_scale()));
       if (ok && c->kind == CommandKind::kStart) {
-        next = std::max(agent.start_time_ns(), monotonic_ns());
-        sleep_until(next);  // tick 0 at experiment time 0
+        next = agent.tick_deadline_ns();  // tick 0 at experiment time 0, or the tick due now
+        hold_until(*drive_, next, period);
       }
     }
     agent.set_clock(rtt_ns_.load(), offset_ns_.load());
-    const InputSample in = input_.load();
+    const InputSample in = agent.follows_robot() ? leader_.load() : reference_.load();
     const std::int64_t t0 = monotonic_ns();
     const TickOutput out = agent.tick(in);
     drive_->apply(out.tau);
     if (out.report_due) send_now(out.state);
+    publish_drive(agent, note);
     mode_.store(static_cast<std::uint8_t>(agent.mode()), std::memory_order_relaxed);
     stop_reason_.store(static_cast<std::uint8_t>(agent.stop_reason()), std::memory_order_relaxed);
     const std::int64_t t1 = monotonic_ns();
     agent.note_exec_time(static_cast<double>(t1 - t0) / 1e3);
     next += period;
+    // Ticks stay on the server's clock: t = 0 moves as the offset estimate improves (a few
+    // PINGs at START can be 20 ms off over a slow link, 0.2 s of experiment time at time
+    // scale 10); the deadline follows by at most a tenth of a period per tick.
+    if (agent.started())
+      next += std::clamp(agent.tick_deadline_ns() - next, -period / 10, period / 10);
     if (t1 > next) {
       agent.count_overrun();
       if (t1 - next > 500'000'000) next = t1;  // far behind (a stall): resume from now

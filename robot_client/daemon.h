@@ -7,6 +7,7 @@
 #include <atomic>
 #include <boost/asio/io_context.hpp>
 #include <boost/asio/ip/udp.hpp>
+#include <array>
 #include <boost/asio/steady_timer.hpp>
 #include <memory>
 #include <string>
@@ -16,6 +17,7 @@
 #include "robot_client/clock_sync.h"
 #include "robot_client/drive.h"
 #include "robot_client/input.h"
+#include "robot_client/input_filter.h"
 #include "robot_client/lockfree.h"
 #include "robot_client/robot_agent.h"
 
@@ -29,9 +31,18 @@ struct DaemonConfig {
   bool verbose = true;                           // one line per lifecycle event on stderr
 };
 
+// The drive's fault state, handed from the control thread to the log.
+struct DriveNote {
+  bool fault = false;
+  std::uint32_t faults = 0;            // fault onsets so far
+  std::array<char, 120> reason{};      // NUL-terminated, cut to fit
+};
+
 // Counters, readable from any thread.
 struct DaemonCounters {
-  std::atomic<std::uint64_t> datagrams_in{0}, rejected{0}, stale{0}, reports_dropped{0};
+  // stale: older than one taken; duplicates: the same one again (input_filter.h).
+  std::atomic<std::uint64_t> datagrams_in{0}, rejected{0}, stale{0}, duplicates{0};
+  std::atomic<std::uint64_t> reports_dropped{0};
 };
 
 class RobotDaemon {
@@ -53,6 +64,7 @@ class RobotDaemon {
   template <class M>
   void send(const M& msg);
   void control_loop();
+  void publish_drive(const RobotAgent& agent, DriveNote& last);  // on a change of fault or reason
   void log(const std::string& line) const;
 
   boost::asio::io_context& io_;
@@ -64,23 +76,25 @@ class RobotDaemon {
   boost::asio::ip::udp::endpoint rx_from_;
 
   // Shared between the threads (lock-free).
-  SeqlockBox<InputSample> input_;
+  SeqlockBox<InputSample> reference_, leader_;  // the newest REFERENCE, LEADER_STATE
   SpscQueue<Command, 64> commands_;
   std::atomic<std::uint32_t> seq_{0};
   std::atomic<std::uint32_t> robot_id_{0};
   std::atomic<std::int64_t> rtt_ns_{0}, offset_ns_{0};
   std::atomic<bool> running_{false};
   std::atomic<std::uint8_t> mode_{0}, stop_reason_{0};  // published by the control thread
+  SeqlockBox<DriveNote> drive_note_;                     // published by the control thread
   DaemonCounters counters_;
 
   // Network thread only.
   ClockSync clock_;
   std::int64_t last_pong_ns_ = 0;
   std::uint32_t ping_id_ = 0;
-  std::uint32_t last_command_seq_ = 0;
-  std::uint32_t last_input_seq_ = 0;
+  CommandFilter commands_seen_;
+  InputFilter inputs_seen_;
   int ticks_ = 0;
   std::uint8_t logged_mode_ = 0;
+  unsigned logged_note_ = 0;
 
   std::thread control_;
 };

@@ -8,6 +8,10 @@
 
 namespace testbed::robot {
 
+// How long a robot leader's reported accelerations are extrapolated [s]; the agent uses its
+// hold_timeout, which has this default.
+inline constexpr double kRateHorizon = 0.25;
+
 enum class InputKind : std::uint8_t { kNone = 0, kReference = 1, kLeader = 2 };
 
 // Trivially copyable: handed from the network thread to the control thread in a SeqlockBox.
@@ -22,8 +26,13 @@ struct InputSample {
 };
 
 // The leader at experiment time t, extrapolated from the sample with its derivatives:
-// a reference by its Taylor expansion to third order, a robot leader by integrating the
-// unicycle at its reported accelerations.
-control::LeaderInfo extrapolate(const InputSample& in, double t);
+// a reference along its path (its Vd and ωd to second order, the heading and position
+// integrated from them; a Taylor expansion to third order below 1 mm/s, where the heading
+// is not defined), a robot leader by integrating the unicycle at its reported
+// accelerations, held for rate_horizon at most (then at the speed and turn rate reached:
+// a robot's accelerations change within a fraction of a second). t may be before the
+// sample's time, too.
+control::LeaderInfo extrapolate(const InputSample& in, double t,
+                                double rate_horizon = kRateHorizon);
 
 }  // namespace testbed::robot

@@ -2,6 +2,7 @@
 // plant (the built-in simulator, or hardware) and reports its state to the server.
 #include <boost/asio/io_context.hpp>
 #include <boost/asio/ip/udp.hpp>
+#include <algorithm>
 #include <boost/asio/signal_set.hpp>
 #include <charconv>
 #include <cstdio>
@@ -11,6 +12,8 @@
 #include <vector>
 
 #include "robot_client/daemon.h"
+#include "robot_client/hardware_robot.h"
+#include "robot_client/serial_drive.h"
 #include "robot_client/sim_drive.h"
 #include "sim/scenario.h"
 
@@ -20,10 +23,13 @@ namespace asio = boost::asio;
 using namespace testbed;
 
 constexpr const char* kUsage =
-    "usage: testbed-robot --name NAME --server HOST:PORT [--plant sim|hardware:...]\n"
+    "usage: testbed-robot --name NAME --server HOST:PORT [--plant sim|hardware:serial:PATH[,baud=N]]\n"
     "                     [--robot agent1|agent2|FILE.json] [--control-rate HZ] [--report-rate HZ]\n"
     "       testbed-robot --fleet N --name-prefix P --server HOST:PORT [...]\n"
     "  Runs one robot daemon (or N simulated ones named P1..PN) against the command server.\n"
+    "  --plant hardware:serial:PATH drives a motor board on the serial port PATH (default\n"
+    "  115200 baud; docs/hardware.md) and needs --robot FILE.json with ticks_per_rev,\n"
+    "  torque_per_count and max_torque.\n"
     "  Defaults: --plant sim --robot agent1 --control-rate 100 --report-rate 50.\n"
     "  Exit codes: 0 stopped by SIGINT/SIGTERM, 1 runtime failure, 2 bad usage.\n";
 
@@ -85,10 +91,34 @@ asio::ip::udp::endpoint resolve(asio::io_context& io, const std::string& hostpor
   return *results.begin();
 }
 
-control::RobotParams robot_params(const std::string& robot) {
-  if (auto p = control::builtin_robot(robot)) return *p;
-  if (robot.ends_with(".json")) return sim::load_robot_file(robot);
+robot::RobotFile robot_file(const std::string& robot) {
+  if (auto p = control::builtin_robot(robot)) return {*p, std::nullopt};
+  if (robot.ends_with(".json")) return robot::read_robot_file(robot);
   throw UsageError("--robot: expected agent1, agent2 or a FILE.json (got '" + robot + "')");
+}
+
+struct SerialPlant {
+  std::string path;
+  int baud = 115200;
+};
+
+// "hardware:serial:PATH[,baud=N]"
+SerialPlant serial_plant(const std::string& plant) {
+  const std::string prefix = "hardware:serial:";
+  if (!plant.starts_with(prefix))
+    throw UsageError("--plant " + plant + ": the hardware drive is hardware:serial:PATH[,baud=N]");
+  SerialPlant s;
+  std::string rest = plant.substr(prefix.size());
+  if (const auto comma = rest.find(','); comma != std::string::npos) {
+    const std::string opt = rest.substr(comma + 1);
+    rest.resize(comma);
+    if (!opt.starts_with("baud=")) throw UsageError("--plant: unknown serial option '" + opt + "' (expected baud=N)");
+    s.baud = to_int("--plant baud", opt.substr(5), 1, 4'000'000);
+    if (!robot::supported_baud(s.baud)) throw UsageError("--plant: " + std::to_string(s.baud) + " is not a termios baud rate");
+  }
+  if (rest.empty()) throw UsageError("--plant: hardware:serial: needs the port's PATH");
+  s.path = rest;
+  return s;
 }
 
 }  // namespace
@@ -98,14 +128,25 @@ int main(int argc, char** argv) {
   asio::io_context io;
   asio::ip::udp::endpoint server;
   control::RobotParams params;
+  std::optional<robot::SerialDriveConfig> serial;
   try {
     o = parse(argc, argv);
     server = resolve(io, o.server);
-    params = robot_params(o.robot);
-    if (o.plant != "sim") {
-      if (o.plant.starts_with("hardware:"))
-        throw UsageError("--plant " + o.plant + ": no hardware drive is built into this version yet; use --plant sim");
-      throw UsageError("--plant: expected sim or hardware:... (got '" + o.plant + "')");
+    const robot::RobotFile file = robot_file(o.robot);
+    params = file.params;
+    if (o.plant.starts_with("hardware:")) {
+      const SerialPlant port = serial_plant(o.plant);
+      if (!file.hardware)
+        throw UsageError("--plant hardware needs --robot FILE.json with ticks_per_rev, torque_per_count and max_torque");
+      serial.emplace();
+      serial->path = port.path;
+      serial->baud = port.baud;
+      serial->params = params;
+      serial->hardware = *file.hardware;
+      serial->silence_timeout = std::max(serial->silence_timeout, 3.0 / o.control_rate);
+      serial->reopen_after = std::max(serial->reopen_after, 4 * serial->silence_timeout);
+    } else if (o.plant != "sim") {
+      throw UsageError("--plant: expected sim or hardware:serial:PATH (got '" + o.plant + "')");
     }
   } catch (const UsageError& e) {
     if (*e.what()) std::fprintf(stderr, "testbed-robot: %s\n", e.what());
@@ -129,7 +170,17 @@ int main(int argc, char** argv) {
       cfg.server = server;
       cfg.defaults = {params, o.control_rate, o.report_rate};
       cfg.verbose = !o.quiet && o.fleet <= 8;
-      auto drive = std::make_unique<robot::SimDrive>(robot::SimSetup{params, {}, std::nullopt});
+      std::unique_ptr<robot::Drive> drive;
+      if (serial) {
+        cfg.plant = protocol::PlantKind::kHardware;
+        drive = std::make_unique<robot::SerialDrive>(*serial);
+        if (cfg.verbose)
+          std::fprintf(stderr, "testbed-robot %s: serial drive on %s at %d baud (%s)\n", n.c_str(),
+                       serial->path.c_str(), serial->baud,
+                       static_cast<robot::SerialDrive&>(*drive).port_open() ? "open" : "not there yet: retrying");
+      } else {
+        drive = std::make_unique<robot::SimDrive>(robot::SimSetup{params, {}, std::nullopt});
+      }
       daemons.push_back(std::make_unique<robot::RobotDaemon>(io, cfg, std::move(drive)));
     }
   } catch (const std::exception& e) {

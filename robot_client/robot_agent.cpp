@@ -19,6 +19,22 @@ control::WheelTorques clamp(const control::RobotParams& p, control::WheelTorques
   return {std::clamp(t.right, -m, m), std::clamp(t.left, -m, m)};
 }
 
+// The follower law an ASSIGN carries; false if it is not a valid one.
+bool follower_of(const protocol::Assign& a, control::FollowerConfig& f) {
+  if (a.ly_comp > 2) return false;
+  f = {};
+  f.lx_off = a.lx_off, f.ly_off = a.ly_off;
+  f.ly_comp = static_cast<control::LyCompMode>(a.ly_comp);
+  f.ly_derivatives = a.ly_derivatives != 0;
+  f.gains = {a.Ke, a.Kz, a.L};
+  try {
+    f.validate();
+  } catch (const std::invalid_argument&) {
+    return false;
+  }
+  return true;
+}
+
 }  // namespace
 
 RobotAgent::RobotAgent(const AgentDefaults& defaults, Drive& drive)
@@ -33,16 +49,12 @@ bool RobotAgent::handle(const Command& c) {
   switch (c.kind) {
     case CommandKind::kAssign: {
       const protocol::Assign& a = c.assign;
-      if (a.experiment == experiment_ && mode_ != Mode::kIdle) return true;  // a resend
-      if (a.ly_comp > 2) return false;
+      // The experiment it already plays: a resend, or a change of whom it follows.
+      if (a.experiment == experiment_ && mode_ != Mode::kIdle) return retarget(a);
       control::FollowerConfig f;
-      f.lx_off = a.lx_off, f.ly_off = a.ly_off;
-      f.ly_comp = static_cast<control::LyCompMode>(a.ly_comp);
-      f.ly_derivatives = a.ly_derivatives != 0;
-      f.gains = {a.Ke, a.Kz, a.L};
+      if (!follower_of(a, f)) return false;
       control::RobotParams p = params_;
       try {
-        f.validate();
         if (a.has_sim && drive_.simulated()) p = protocol::from_wire(a.sim_params);
         p.validate();
       } catch (const std::invalid_argument&) {
@@ -60,7 +72,11 @@ bool RobotAgent::handle(const Command& c) {
         drive_.configure_simulation(setup);
         estimate_ = control::OdometryEstimator(setup.start, p.l);
       } else {
-        estimate_ = control::OdometryEstimator(estimate_.pose(), p.l);
+        // Hardware: the lab places the robot at the scenario's start pose, and odometry
+        // starts there (the ASSIGN carries it with the sim block); the plant stays the robot's.
+        const control::Pose2 start = a.has_sim ? control::Pose2{a.start_x, a.start_y, a.start_theta}
+                                               : estimate_.pose();
+        estimate_ = control::OdometryEstimator(start, p.l);
       }
       params_ = p;
       follower_ = f;
@@ -75,6 +91,9 @@ bool RobotAgent::handle(const Command& c) {
       stop_reason_ = StopReason::kNone;
       started_ = false;
       k_ = 0;
+      waiting_since_ = 0;
+      fresh_since_ = followable_since_ = -1;
+      latency_.reset(), seen_seq_ = 0;
       used_seq_ = 0, used_arrival_ns_ = 0, used_t_ = 0;  // no input of this experiment yet
       return true;
     }
@@ -84,9 +103,19 @@ bool RobotAgent::handle(const Command& c) {
         return false;
       if (c.start.time_scale != 1.0 && !drive_.simulated()) return false;
       time_scale_ = c.start.time_scale;
+      start_server_ns_ = c.start.start_time_ns;
       start_ns_ = c.start.start_time_ns - offset_ns_;
       started_ = true;
-      k_ = 0;
+      // A START handled after its t = 0 (a resent one, or one to a daemon that rejoins a
+      // running experiment) starts at the experiment's current tick: this daemon's time is
+      // then the experiment's, as the server's and every other daemon's.
+      k_ = c.now_ns > start_ns_
+               ? static_cast<long>(std::ceil(static_cast<double>(c.now_ns - start_ns_) * 1e-9 *
+                                             time_scale_ * rate_))
+               : 0;
+      waiting_since_ = time();
+      fresh_since_ = followable_since_ = -1;
+      latency_.reset(), seen_seq_ = 0;
       mode_ = Mode::kRunning;
       stop_reason_ = StopReason::kNone;
       return true;
@@ -107,29 +136,75 @@ bool RobotAgent::handle(const Command& c) {
   return false;
 }
 
+bool RobotAgent::retarget(const protocol::Assign& a) {
+  control::FollowerConfig f;
+  if (!follower_of(a, f)) return false;
+  const bool other = leader_is_robot_ != (a.leader_is_robot != 0) || leader_id_ != a.leader_id;
+  follower_ = f;
+  leader_is_robot_ = a.leader_is_robot != 0;
+  leader_id_ = a.leader_id;
+  if (other) {
+    waiting_since_ = time();  // the new leader's data has stop_timeout to come
+    fresh_since_ = followable_since_ = -1;
+    latency_.reset(), seen_seq_ = 0;
+  }
+  return true;
+}
+
+std::int64_t RobotAgent::tick_deadline_ns() const {
+  return start_ns_ +
+         static_cast<std::int64_t>(static_cast<double>(k_) * 1e9 / (rate_ * time_scale_));
+}
+
 bool RobotAgent::usable(const InputSample& in) const {
   if (in.experiment != experiment_ || experiment_ == 0) return false;
   if (leader_is_robot_) return in.kind == InputKind::kLeader && in.leader.leader_id == leader_id_;
   return in.kind == InputKind::kReference;
 }
 
+bool RobotAgent::current(const InputSample& in) const {
+  // Data from stop_timeout before the START or the change of leader is not the stream
+  // waited for (the last state of a leader followed before it was lost): none yet.
+  return usable(in) && in.t() >= waiting_since_ - stop_timeout_;
+}
+
 void RobotAgent::update_mode(const InputSample& in) {
   if (mode_ != Mode::kRunning && mode_ != Mode::kHolding &&
       !(mode_ == Mode::kStopped && stop_reason_ == StopReason::kTimeout))
     return;
-  const bool have = usable(in);
-  // Age of the newest input in experiment time (of START, before the first one): the
-  // daemon's own tick clock against the input's time stamp, so a stall of this process
-  // does not age its data, while a silent server or leader does.
-  const double age = have ? time() - in.t() : time();
-  if (have && age <= hold_timeout_) {
-    mode_ = Mode::kRunning;
-    stop_reason_ = StopReason::kNone;
-  } else if (age <= stop_timeout_ && mode_ != Mode::kStopped) {
-    mode_ = have ? Mode::kHolding : Mode::kRunning;
-  } else if (age > stop_timeout_) {
+  const bool have = current(in);
+  // Age of the newest input in experiment time, beyond the link's own latency (since
+  // START or a change of leader, before the first one): the daemon's own tick clock
+  // against the input's time stamp, so a stall of this process does not age its data,
+  // while a silent server or leader does. The latency allowed is at most stop_timeout.
+  if (have && in.seq != seen_seq_) {
+    seen_seq_ = in.seq;
+    latency_.arrived(time(), time() - in.t());
+  }
+  const double lag = std::clamp(latency_.value(), -stop_timeout_, stop_timeout_);
+  const double age = have ? time() - in.t() - lag : time() - waiting_since_;
+  const bool fresh = have && age <= hold_timeout_;      // to run on
+  const bool followable = have && age <= stop_timeout_;  // to extrapolate and follow
+  // For how long each has held on end: a link slower than hold_timeout (time scale 10
+  // makes 40 ms 0.4 s) never brings fresh data, yet its data is followed, holding.
+  fresh_since_ = fresh ? (fresh_since_ < 0 ? time() : fresh_since_) : -1;
+  followable_since_ = followable ? (followable_since_ < 0 ? time() : followable_since_) : -1;
+  if (age > stop_timeout_) {
     mode_ = Mode::kStopped;
     stop_reason_ = StopReason::kTimeout;
+  } else if (mode_ == Mode::kStopped) {
+    // After a timeout stop: at once on fresh data, or once data has been followable for
+    // hold_timeout on end (not on every datagram that squeezes under stop_timeout).
+    if (fresh || time() - followable_since_ >= hold_timeout_) {
+      mode_ = fresh ? Mode::kRunning : Mode::kHolding;
+      stop_reason_ = StopReason::kNone;
+    }
+  } else if (!have) {
+    mode_ = Mode::kRunning;  // waiting for the first data, for stop_timeout at most
+  } else if (!fresh) {
+    mode_ = Mode::kHolding;
+  } else if (mode_ == Mode::kRunning || time() - fresh_since_ >= hold_timeout_) {
+    mode_ = Mode::kRunning;  // back from holding once data has been fresh for hold_timeout
   }
 }
 
@@ -142,6 +217,9 @@ control::BodyInputs RobotAgent::controlled_stop(const control::RobotState& s) co
 TickOutput RobotAgent::tick(const InputSample& in) {
   const double dt = 1.0 / rate_;
   const DriveReading r = drive_.read(dt);
+  if (r.fault && !drive_fault_) ++faults_;
+  drive_fault_ = r.fault;
+  if (r.fault && r.fault_reason != fault_reason_) fault_reason_ = r.fault_reason;
   estimate_.update(r.wheels);
   if (r.fix) estimate_.fix(*r.fix);
   const control::Pose2& est = estimate_.pose();
@@ -150,16 +228,18 @@ TickOutput RobotAgent::tick(const InputSample& in) {
   update_mode(in);
   control::BodyInputs u{};
   last_out_ = {};
-  const bool have = usable(in);
-  if (r.fault) {
-    u = {};
-  } else if ((mode_ == Mode::kRunning || mode_ == Mode::kHolding) && have) {
-    last_out_ = control::compute_control(params_, follower_, s, extrapolate(in, time()));
+  const bool have = current(in);
+  if ((mode_ == Mode::kRunning || mode_ == Mode::kHolding) && have) {
+    last_out_ =
+        control::compute_control(params_, follower_, s, extrapolate(in, time(), hold_timeout_));
     u = last_out_.u;
     used_seq_ = in.seq, used_arrival_ns_ = in.arrival_ns, used_t_ = in.t();
-  } else if (mode_ == Mode::kStopped) {
+  } else if (mode_ == Mode::kStopped || mode_ == Mode::kRunning || mode_ == Mode::kHolding) {
+    // Stopped, or waiting for its (new) leader's first data: a controlled stop, which is
+    // no torque at all for a robot at rest.
     u = controlled_stop(s);
   }
+  if (r.fault) u = {};  // the drive cannot be trusted: zero torque (e is still reported)
   TickOutput out;
   out.tau = clamp(params_, control::to_torques(params_, u));
   const control::BodyInputs applied = control::to_inputs(params_, out.tau);

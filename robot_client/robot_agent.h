@@ -6,12 +6,14 @@
 
 #include <cstdint>
 #include <optional>
+#include <string>
 
 #include "control/controller.h"
 #include "control/odometry.h"
 #include "protocol/messages.h"
 #include "robot_client/drive.h"
 #include "robot_client/input.h"
+#include "robot_client/link_latency.h"
 
 namespace testbed::robot {
 
@@ -23,6 +25,7 @@ struct Command {
   protocol::Start start;    // kStart
   std::uint32_t experiment = 0;  // kStop
   std::uint32_t seq = 0;         // header seq of the datagram, for the ACK
+  std::int64_t now_ns = 0;       // daemon clock when the loop hands it over (kStart)
 };
 
 // Defaults of a daemon before any ASSIGN.
@@ -47,6 +50,10 @@ class RobotAgent {
 
   // Applies a server command (on the control thread, between ticks). An ASSIGN that
   // cannot be taken (bad parameters, a time scale a hardware robot refuses) returns false.
+  // An ASSIGN of the experiment it already plays is a resend, or changes only whom it
+  // follows and how (leader, offsets, compensation, gains; leader_loss "reference"): its
+  // plant, pose, clock and mode stay. A START handled after its t = 0 starts at the
+  // experiment's current time (Command::now_ns).
   bool handle(const Command& c);
 
   // One control period. `input` is the newest leader information.
@@ -59,14 +66,29 @@ class RobotAgent {
   double time_scale() const { return time_scale_; }
   std::uint32_t experiment() const { return experiment_; }
   std::int64_t start_time_ns() const { return start_ns_; }  // daemon clock at t = 0
+  std::int64_t tick_deadline_ns() const;  // daemon clock at which the next tick is due
+  // It follows a robot (LEADER_STATE), or else the reference (REFERENCE).
+  bool follows_robot() const { return leader_is_robot_; }
+  // The drive at the last tick: a fault (zero torque was applied) and why; fault onsets so far.
+  bool drive_fault() const { return drive_fault_; }
+  const std::string& drive_fault_reason() const { return fault_reason_; }
+  std::uint32_t drive_faults() const { return faults_; }
 
   // Set by the loop.
-  void set_clock(std::int64_t rtt_ns, std::int64_t offset_ns) { rtt_ns_ = rtt_ns, offset_ns_ = offset_ns; }
+  // The clock filter's figures; once started, t = 0 moves with the offset estimate, so that
+  // the loop can keep its ticks on the server's clock as the estimate improves.
+  void set_clock(std::int64_t rtt_ns, std::int64_t offset_ns) {
+    rtt_ns_ = rtt_ns, offset_ns_ = offset_ns;
+    if (started_) start_ns_ = start_server_ns_ - offset_ns;
+  }
+  bool started() const { return started_; }
   void count_overrun() { ++overruns_; }
   void note_exec_time(double us) { exec_max_us_ = std::max(exec_max_us_, us); }
 
  private:
+  bool retarget(const protocol::Assign& a);
   bool usable(const InputSample& in) const;
+  bool current(const InputSample& in) const;  // usable, and of the stream waited for
   void update_mode(const InputSample& in);
   control::ControlOutput compute(const InputSample& in, const control::RobotState& s);
   control::BodyInputs controlled_stop(const control::RobotState& s) const;
@@ -84,11 +106,16 @@ class RobotAgent {
   int rate_ = 100, report_rate_ = 50;
   double hold_timeout_ = 0.25, stop_timeout_ = 1.0;
   double time_scale_ = 1;
-  std::int64_t start_ns_ = 0;
+  std::int64_t start_ns_ = 0;         // daemon clock at t = 0
+  std::int64_t start_server_ns_ = 0;  // server clock at t = 0 (START)
   protocol::Mode mode_ = protocol::Mode::kIdle;
   protocol::StopReason stop_reason_ = protocol::StopReason::kNone;
   bool started_ = false;
-  long k_ = 0;               // ticks since START (or since boot when idle)
+  long k_ = 0;               // ticks since t = 0 of the experiment (or since boot when idle)
+  double waiting_since_ = 0;  // experiment time of START or of a change of leader [s]
+  double fresh_since_ = -1, followable_since_ = -1;  // see update_mode; −1: not now [s]
+  LinkLatency latency_;      // of the input stream
+  std::uint32_t seen_seq_ = 0;  // the newest input seen
   long since_report_ = 0;
   std::uint32_t used_seq_ = 0;
   std::int64_t used_arrival_ns_ = 0;
@@ -97,6 +124,9 @@ class RobotAgent {
   std::uint32_t overruns_ = 0;
   double exec_max_us_ = 0;
   std::int64_t rtt_ns_ = 0, offset_ns_ = 0;
+  bool drive_fault_ = false;
+  std::string fault_reason_;
+  std::uint32_t faults_ = 0;
 };
 
 }  // namespace testbed::robot

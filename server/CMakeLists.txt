@@ -10,6 +10,9 @@ add_library(server_lib
   experiment.cpp
   hub.cpp
   hub_records.cpp
+  leader_policy.cpp
+  hub_policy.cpp
+  hub_snapshot.cpp
   api.cpp
   store_api.cpp
   telemetry.cpp

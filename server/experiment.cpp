@@ -49,6 +49,16 @@ ExperimentAgent* Experiment::agent(const std::string& id) {
   return nullptr;
 }
 
+bool Experiment::streams_reference(std::size_t i) const {
+  const ExperimentAgent& a = agents_[i];
+  return sc_.agents[i].follows_reference() || a.on_reference || a.switching;
+}
+
+bool Experiment::relays_leader(std::size_t i) const {
+  const ExperimentAgent& a = agents_[i];
+  return !sc_.agents[i].follows_reference() && (!a.on_reference || a.switching);
+}
+
 const ExperimentAgent* Experiment::agent_of_robot(std::uint32_t robot_id) const {
   for (const auto& a : agents_)
     if (a.robot_id == robot_id && robot_id != 0) return &a;

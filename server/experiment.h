@@ -4,6 +4,7 @@
 #include <cstdint>
 #include <memory>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -21,6 +22,11 @@ struct ExperimentAgent {
   bool assigned = false;        // the daemon ACKed its ASSIGN
   bool refused = false;         // the daemon refused it
   std::uint32_t assign_seq = 0; // seq of the outstanding ASSIGN
+  // leader_loss "reference": its robot leader is lost, so it follows the reference with the
+  // offsets of its leader chain composed (server/leader_policy.h).
+  bool on_reference = false;
+  bool switching = false;  // a re-ASSIGN to or from the reference waits for its ACK
+  std::optional<control::Pose2> last_pose{};  // from its newest STATE in this experiment
 };
 
 class Experiment {
@@ -43,6 +49,12 @@ class Experiment {
   ExperimentAgent* agent(const std::string& id);
   const ExperimentAgent* agent_of_robot(std::uint32_t robot_id) const;
   bool all_assigned() const;
+  // Agent i gets the REFERENCE stream: it follows the reference, by the scenario or because
+  // its robot leader is lost, or it is switching to or from it.
+  bool streams_reference(std::size_t i) const;
+  // Agent i gets its robot leader's states relayed: it has one and follows it (or is
+  // switching back to it).
+  bool relays_leader(std::size_t i) const;
   std::vector<std::string> waiting_for() const;  // agents not yet assigned
 
   // Experiment time [s] at the server's monotonic time now_ns (0 before start).

@@ -7,6 +7,7 @@
 #include "control/controller.h"
 #include "protocol/clock.h"
 #include "protocol/robot_params.h"
+#include "server/leader_policy.h"
 
 namespace testbed::server {
 
@@ -20,7 +21,10 @@ namespace {
 constexpr auto kHousekeeping = std::chrono::milliseconds(50);
 constexpr std::int64_t kResendNs = 100'000'000;  // resend an un-ACKed command after 100 ms
 constexpr int kMaxTries = 30;
-constexpr std::int64_t kStartLeadNs = 100'000'000;  // START names a t = 0 this far ahead
+// START names a t = 0 this far ahead: time for two resends (kResendNs) before it, so that
+// over a lossy link every daemon still starts at t = 0 (one that does not starts late, at
+// the experiment's time, but its robot has stood still meanwhile).
+constexpr std::int64_t kStartLeadNs = 300'000'000;
 
 ApiReply error(int status, const std::string& message) { return {status, {{"error", message}}}; }
 
@@ -94,10 +98,14 @@ void Hub::on_datagram(const udp::endpoint& from, std::span<const std::uint8_t> d
   if (!link->connected) {
     link->connected = true;
     event(experiment_of(link->name), link->name, "recovered");
+    leader_back(link->name);
   }
   link->last_seen_ns = now;
-  link->account(m.header.seq);
-  if (const auto* s = std::get_if<protocol::State>(&m.message)) return on_state(*link, m.header.seq, *s);
+  // A copy of a datagram already received is dropped (counted in the link).
+  const RobotLink::Arrival arrival = link->arrive(m.header.seq);
+  if (arrival == RobotLink::Arrival::kDuplicate) return;
+  if (const auto* s = std::get_if<protocol::State>(&m.message))
+    return on_state(*link, m.header.seq, *s, arrival == RobotLink::Arrival::kNewest);
   if (const auto* a = std::get_if<protocol::Ack>(&m.message)) return on_ack(*link, *a);
   if (const auto* p = std::get_if<protocol::Ping>(&m.message))
     udp_.send(from, protocol::Pong{p->ping_id, m.header.send_time_ns, now});
@@ -124,19 +132,25 @@ void Hub::on_hello(const protocol::Hello& h, const udp::endpoint& from, std::int
   // A daemon that comes back has lost its assignment: assign it again.
   if (Experiment* e = active())
     for (auto& a : e->agents())
-      if (a.robot_id == link->id) a.assigned = false, a.assign_seq = 0;
+      if (a.robot_id == link->id) a.assigned = false, a.assign_seq = 0, a.switching = false;
   std::erase_if(pending_, [&](const Pending& p) { return p.robot_id == link->id; });
+  if (r == RobotRegistry::HelloResult::kBack) leader_back(link->name);
 }
 
-void Hub::on_state(RobotLink& link, std::uint32_t seq, const protocol::State& s) {
+void Hub::on_state(RobotLink& link, std::uint32_t seq, const protocol::State& s, bool newest) {
   Experiment* run = running();
   const ExperimentAgent* mine = run && s.experiment == static_cast<std::uint32_t>(run->id())
                                     ? run->agent_of_robot(link.id)
                                     : nullptr;
   if (mine) {
-    note_state_change(*run, mine->id, link, s);
-    record_sample(*run, mine->id, seq, s);
+    if (newest) note_state_change(*run, mine->id, link, s);
+    record_sample(*run, mine->id, seq, s);  // a late one is a sample of the robot's past
   }
+  if (!newest) return;  // never replaces a newer state, never relayed
+  if (mine && s.mode != protocol::Mode::kIdle && s.mode != protocol::Mode::kAssigned)
+    run->agent(mine->id)->last_pose = s.has_true_pose
+                                          ? control::Pose2{s.true_x, s.true_y, s.true_theta}
+                                          : control::Pose2{s.x, s.y, s.theta};
   link.state = s;
   link.state_seq = seq;
   link.state_arrival_ns = link.last_seen_ns;  // the datagram's arrival (on_datagram's now)
@@ -148,12 +162,15 @@ void Hub::on_state(RobotLink& link, std::uint32_t seq, const protocol::State& s)
   if (!e || s.experiment != static_cast<std::uint32_t>(e->id())) return;
   const ExperimentAgent* me = e->agent_of_robot(link.id);
   if (!me) return;
+  // A leader not started yet (assigned, or rejoining) reports no experiment time: nothing
+  // a follower could use, and its time stamp would make the leader's next states look old.
+  if (s.mode == protocol::Mode::kIdle || s.mode == protocol::Mode::kAssigned) return;
   // Relay to every follower of this robot, the moment its STATE arrives.
   const protocol::LeaderState ls{static_cast<std::uint32_t>(e->id()), link.id, seq, s.t, s.x, s.y,
                                  s.theta, s.v, s.omega, s.v_dot, s.omega_dot};
   const auto& specs = e->scenario().agents;
   for (std::size_t i = 0; i < specs.size(); ++i) {
-    if (specs[i].leader != me->id) continue;
+    if (specs[i].leader != me->id || !e->relays_leader(i)) continue;
     if (RobotLink* f = registry_.by_id(e->agents()[i].robot_id))
       f->latency.sent(udp_.send(f->endpoint, ls), protocol::monotonic_ns());
   }
@@ -193,7 +210,10 @@ void Hub::send_reliable(std::uint32_t robot_id, const protocol::Message& msg,
 
 void Hub::housekeeping() {
   const std::int64_t now = monotonic_ns();
-  for (RobotLink* l : registry_.sweep(now)) event(experiment_of(l->name), l->name, "lost");
+  for (RobotLink* l : registry_.sweep(now)) {
+    event(experiment_of(l->name), l->name, "lost");
+    if (Experiment* e = running(); e && e->agent(l->name)) leader_lost(*e, l->name);
+  }
   std::vector<Pending> failed;
   for (auto it = pending_.begin(); it != pending_.end();) {
     const RobotLink* link = registry_.by_id(it->robot_id);
@@ -212,6 +232,7 @@ void Hub::housekeeping() {
   for (auto& f : failed)
     if (f.done) f.done(Outcome::kNoAnswer);
   if (Experiment* e = active()) {
+    if (e->status() == ExperimentStatus::kRunning) restore_leaders(*e);
     bind_and_assign(*e);
     if (e->status() == ExperimentStatus::kCreated && e->auto_start() && e->all_assigned()) {
       const ApiReply r = start_experiment(e->id());
@@ -227,25 +248,32 @@ void Hub::housekeeping() {
 protocol::Assign Hub::make_assign(const Experiment& e, std::size_t i) const {
   const sim::AgentSpec& a = e.scenario().agents[i];
   const sim::Scenario& sc = e.scenario();
+  const ExperimentAgent& ea = e.agents()[i];
   protocol::Assign m;
   m.experiment = static_cast<std::uint32_t>(e.id());
   m.agent.assign(a.id);
-  if (!a.follows_reference()) {
+  const bool robot_leader = !a.follows_reference() && !ea.on_reference;
+  if (robot_leader) {
     m.leader_is_robot = 1;
     const int li = sc.agent_index(a.leader);
     m.leader_id = e.agents()[static_cast<std::size_t>(li)].robot_id;
   }
-  m.leader_name.assign(a.leader);
-  m.lx_off = a.follower.lx_off, m.ly_off = a.follower.ly_off;
-  m.ly_comp = static_cast<std::uint8_t>(a.follower.ly_comp);
-  m.ly_derivatives = a.follower.ly_derivatives;
-  m.Ke = a.follower.gains.Ke, m.Kz = a.follower.gains.Kz, m.L = a.follower.gains.L;
+  m.leader_name.assign(robot_leader ? a.leader : std::string("reference"));
+  const control::FollowerConfig f = robot_leader ? a.follower : composed_follower(sc, i);
+  m.lx_off = f.lx_off, m.ly_off = f.ly_off;
+  m.ly_comp = static_cast<std::uint8_t>(f.ly_comp);
+  m.ly_derivatives = f.ly_derivatives;
+  m.Ke = f.gains.Ke, m.Kz = f.gains.Kz, m.L = f.gains.L;
   m.control_rate = static_cast<std::uint16_t>(sc.control_rate);
   m.report_rate = static_cast<std::uint16_t>(std::min(sc.control_rate, std::max(sc.log_rate, 50)));
   m.hold_timeout = sc.hold_timeout, m.stop_timeout = sc.stop_timeout;
-  m.has_sim = 1;  // a hardware daemon ignores these and keeps its own robot and pose
+  m.has_sim = 1;  // a hardware daemon keeps its own robot but starts its odometry at the pose
   m.sim_params = protocol::to_wire(a.params);
-  m.start_x = a.start.x, m.start_y = a.start.y, m.start_theta = a.start.theta;
+  // A robot whose daemon restarts mid-experiment goes on from where it was last seen (a
+  // simulated plant is put there; a hardware robot's odometry starts there).
+  const control::Pose2 start =
+      e.status() == ExperimentStatus::kRunning && ea.last_pose ? *ea.last_pose : a.start;
+  m.start_x = start.x, m.start_y = start.y, m.start_theta = start.theta;
   if (a.odometry) {
     m.has_odometry = 1;
     m.ticks_per_rev = static_cast<std::uint32_t>(a.odometry->encoder.ticks_per_rev);
@@ -338,9 +366,8 @@ void Hub::stream(int id) {
                                 li.omegad_dot, li.vd_ddot, li.omegad_ddot};
   record(db::ReferenceRecord{id, ++reference_seq_, t, r.p.x(), r.p.y(), r.dp.x(), r.dp.y(),
                              r.ddp.x(), r.ddp.y(), li.vd, li.omegad});
-  const auto& specs = e->scenario().agents;
-  for (std::size_t i = 0; i < specs.size(); ++i) {
-    if (!specs[i].follows_reference()) continue;
+  for (std::size_t i = 0; i < e->agents().size(); ++i) {
+    if (!e->streams_reference(i)) continue;
     if (RobotLink* l = registry_.by_id(e->agents()[i].robot_id))
       l->latency.sent(udp_.send(l->endpoint, ref), now);
   }
@@ -497,6 +524,8 @@ ApiReply Hub::experiment(int id) const {
   for (auto& a : j["agents"]) {
     const RobotLink* l = registry_.by_id(a["robot_id"].get<std::uint32_t>());
     a["link"] = l ? (l->connected ? "connected" : "lost") : "absent";
+    const ExperimentAgent* ea = e->agent_of_robot(a["robot_id"].get<std::uint32_t>());
+    a["follows"] = ea && ea->on_reference ? "reference" : a["leader"];
     if (l && l->state && l->state->experiment == static_cast<std::uint32_t>(id)) {
       a["error"] = std::hypot(l->state->ex, l->state->ey);
       a["mode"] = protocol::to_string(l->state->mode);
@@ -512,58 +541,6 @@ json Hub::current_experiment() const {
   return find(active_id_) ? experiment(active_id_).body : json();
 }
 
-namespace {
-
-// A robot in the telemetry snapshot: its link and latest STATE (nulls before the first).
-json snapshot_robot(const RobotLink& l) {
-  json r = {{"name", l.name}, {"link", l.connected ? "connected" : "lost"},
-            {"rtt_ms", l.rtt_ns * 1e-6}, {"loss_percent", l.loss_percent()},
-            {"leader", nullptr}, {"leader_point", nullptr}};
-  for (const char* k : {"mode", "stop_reason", "t", "x", "y", "theta", "v", "omega", "e", "error",
-                        "tau"})
-    r[k] = nullptr;
-  if (const auto& s = l.state)
-    r.update({{"mode", protocol::to_string(s->mode)},
-              {"stop_reason", protocol::to_string(s->stop_reason)}, {"t", s->t}, {"x", s->x},
-              {"y", s->y}, {"theta", s->theta}, {"v", s->v}, {"omega", s->omega},
-              {"e", {s->ex, s->ey}}, {"error", std::hypot(s->ex, s->ey)},
-              {"tau", {s->tau_r, s->tau_l}}});
-  return r;
-}
-
-}  // namespace
-
-json Hub::snapshot() const {
-  const Experiment* e = find(active_id_);
-  const double t = e ? e->time_at(monotonic_ns()) : 0;
-  json robots = json::array();
-  for (const RobotLink* l : registry_.all()) {
-    json r = snapshot_robot(*l);
-    // Its leader in the current experiment, and the point it follows: the reference's
-    // pd(t), or the leader robot's latest pose.
-    if (const ExperimentAgent* a = e ? e->agent_of_robot(l->id) : nullptr) {
-      const auto i = static_cast<std::size_t>(a - e->agents().data());
-      const sim::AgentSpec& spec = e->scenario().agents[i];
-      r["leader"] = spec.leader;
-      if (spec.follows_reference()) {
-        const Eigen::Vector2d p = e->reference().sample(t).p;
-        r["leader_point"] = {p.x(), p.y()};
-      } else {
-        const auto li = static_cast<std::size_t>(e->scenario().agent_index(spec.leader));
-        const RobotLink* leader = registry_.by_id(e->agents()[li].robot_id);
-        if (leader && leader->state) r["leader_point"] = {leader->state->x, leader->state->y};
-      }
-    }
-    robots.push_back(std::move(r));
-  }
-  json experiment;
-  if (e)
-    experiment = {{"id", e->id()}, {"status", to_string(e->status())}, {"t", t},
-                  {"duration", e->scenario().duration}};
-  return {{"type", "snapshot"}, {"t_wall", unix_now()}, {"experiment", experiment},
-          {"robots", robots}};
-}
-
 ApiReply Hub::experiments() const {
   json list = json::array();
   const std::int64_t now = monotonic_ns();
@@ -574,11 +551,6 @@ ApiReply Hub::experiments() const {
     list.push_back(j);
   }
   return {200, list};
-}
-
-void Hub::state_arrivals(std::vector<std::int64_t>& arrivals_ns) const {
-  for (const RobotLink* l : registry_.all())
-    if (l->state) arrivals_ns.push_back(l->state_arrival_ns);
 }
 
 }  // namespace testbed::server

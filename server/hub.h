@@ -45,6 +45,8 @@ class Hub {
   // ACKs, then calls done.
   void shutdown(std::function<void()> done);
   std::uint16_t udp_port() const { return udp_.port(); }
+  // Datagrams dropped so far: undecodable (protocol::decode), or not HELLO from an unknown sender.
+  std::uint64_t rejected_datagrams() const { return rejected_; }
 
   ApiReply robots() const;
   ApiReply create_experiment(const std::string& scenario_text, bool auto_start = false);
@@ -86,7 +88,9 @@ class Hub {
                    std::int64_t now);
   void on_hello(const protocol::Hello& h, const boost::asio::ip::udp::endpoint& from, std::int64_t now,
                 std::uint32_t seq);
-  void on_state(RobotLink& link, std::uint32_t seq, const protocol::State& s);
+  // `newest`: no newer datagram of this robot has arrived; a late STATE is recorded as a
+  // sample but neither replaces the newer state nor is relayed.
+  void on_state(RobotLink& link, std::uint32_t seq, const protocol::State& s, bool newest);
   void on_ack(RobotLink& link, const protocol::Ack& a);
   void housekeeping();
   void poll_shutdown();
@@ -111,6 +115,12 @@ class Hub {
                      const protocol::State& s);
   void note_state_change(const Experiment& e, const std::string& agent, RobotLink& link,
                          const protocol::State& s);
+  // The formation policy for a lost robot leader (hub_policy.cpp, server/leader_policy.h).
+  void leader_lost(Experiment& e, const std::string& leader);
+  void leader_back(const std::string& leader);
+  void restore_leaders(Experiment& e);
+  // Sends agent i its assignment again as it stands (its leader, or the reference).
+  void reassign(Experiment& e, std::size_t i);
 
   boost::asio::io_context& io_;
   HubConfig cfg_;

@@ -34,26 +34,37 @@ double RobotLink::loss_percent() const {
   return std::max(0.0, 100.0 * (1.0 - static_cast<double>(received) / expected));
 }
 
-bool RobotLink::account(std::uint32_t seq) {
+RobotLink::Arrival RobotLink::arrive(std::uint32_t seq) {
   if (received == 0 || seq + 1000 < first_seq) {  // first datagram, or a restarted sender
     reset_sequence();
     first_seq = max_seq = seq;
     received = 1;
-    return true;
+    window = 1;
+    return Arrival::kNewest;
   }
-  ++received;
   if (seq > max_seq) {
+    ++received;
     gaps += seq - max_seq - 1;
+    const std::uint32_t shift = seq - max_seq;
+    window = shift >= 64 ? 1 : (window << shift) | 1;
     max_seq = seq;
-    return true;
+    return Arrival::kNewest;
   }
   ++late;
-  return false;
+  const std::uint32_t back = max_seq - seq;
+  if (back < 64 && ((window >> back) & 1)) {
+    ++duplicates;
+    return Arrival::kDuplicate;
+  }
+  ++received;
+  if (back < 64) window |= std::uint64_t{1} << back;
+  return Arrival::kLate;
 }
 
 void RobotLink::reset_sequence() {
   first_seq = max_seq = 0;
-  received = gaps = late = 0;
+  received = gaps = late = duplicates = 0;
+  window = 0;
 }
 
 RobotRegistry::HelloResult RobotRegistry::hello(const protocol::Hello& h,
@@ -139,6 +150,7 @@ nlohmann::json to_json(const RobotLink& l, std::int64_t now_ns) {
       {"datagrams", l.received},
       {"sequence_gaps", l.gaps},
       {"late_datagrams", l.late},
+      {"duplicate_datagrams", l.duplicates},
       {"states", l.states},
       {"input_roundtrip_us", {{"p50", l.latency.percentile_us(50)}, {"p99", l.latency.percentile_us(99)},
                               {"count", l.latency.count()}}},

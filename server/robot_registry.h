@@ -15,8 +15,10 @@
 
 namespace testbed::server {
 
-// A daemon that sends nothing for this long is marked lost (it PINGs at 10 Hz).
-inline constexpr std::int64_t kLostAfterNs = 500'000'000;
+// A daemon that sends nothing for this long (wall time) is marked lost: it PINGs at 10 Hz,
+// so this is three PINGs missed and a margin. With the hub's 50 ms housekeeping a killed
+// daemon is marked lost within 0.4 s of its last datagram (docs/reliability.md, "Faults").
+inline constexpr std::int64_t kLostAfterNs = 350'000'000;
 
 // Round trips from an input (REFERENCE or LEADER_STATE) leaving the server to the first
 // STATE that used it arriving back: the testbed's end-to-end control latency.
@@ -47,9 +49,13 @@ struct RobotLink {
   std::int64_t joined_ns = 0, last_seen_ns = 0;
   std::int64_t rtt_ns = 0, clock_offset_ns = 0;  // as the daemon measures them
 
-  // Datagram sequence accounting (loss and gaps), since the daemon's last HELLO.
+  // Datagram sequence accounting (loss and gaps), since the daemon's last HELLO. `late`
+  // counts datagrams older than the newest one (duplicates included), `duplicates` the
+  // copies of one already received (within the last 64 seqs); `received` counts each
+  // datagram once.
   std::uint32_t first_seq = 0, max_seq = 0;
-  std::uint64_t received = 0, gaps = 0, late = 0;
+  std::uint64_t received = 0, gaps = 0, late = 0, duplicates = 0;
+  std::uint64_t window = 0;  // bit i: seq max_seq − i has been received
   std::uint64_t states = 0;
 
   InputLatency latency;
@@ -58,8 +64,12 @@ struct RobotLink {
   std::int64_t state_arrival_ns = 0;  // when it arrived (protocol::monotonic_ns) [ns]
 
   double loss_percent() const;
-  // Records a datagram's sequence number; false if it is older than one already seen.
-  bool account(std::uint32_t seq);
+  enum class Arrival { kNewest, kLate, kDuplicate };
+  // Records a datagram's sequence number: the newest so far, older than one already seen
+  // (reordered or delayed), or a copy of one already received.
+  Arrival arrive(std::uint32_t seq);
+  // arrive(seq) == kNewest.
+  bool account(std::uint32_t seq) { return arrive(seq) == Arrival::kNewest; }
   void reset_sequence();
 };
 

@@ -22,6 +22,7 @@ using nlohmann::json;
 constexpr double kMaxDuration = 1e7;  // [s]; keeps tick counts far from overflow
 constexpr int kMaxControlRate = 100000, kMaxSubsteps = 1000, kMaxStreamRate = 1000;
 constexpr std::size_t kMaxNameLength = 32;
+constexpr std::size_t kMaxAgents = 256;  // as many as testbed-server takes daemons (max_robots)
 
 std::string num(double v) {
   char buf[32];
@@ -278,7 +279,9 @@ void parse_waypoints(const Reader& r, double duration, ReferenceSpec& ref) {
     const auto p = pts[i].numbers(3, "[t, x, y]");
     ref.points.push_back({p[0], p[1], p[2]});
   }
-  r.validated([&] { control::validate_waypoints(ref.points); });
+  // Building the spline is the check: beyond validate_waypoints, its system can be singular
+  // (times too close for the values), which make_trajectory would only find later.
+  r.validated([&] { control::WaypointTrajectory check(ref.points); });
   if (ref.points.front().t != 0)
     pts[0].fail("first waypoint time must be 0 (got " + num(ref.points.front().t) + ")");
   if (ref.points.back().t < duration)
@@ -380,6 +383,9 @@ AgentSpec parse_agent(const Reader& r, const Scenario& s) {
 void parse_agents(const Reader& r, Scenario& s) {
   if (!r.value().is_array()) r.fail("expected an array of agents");
   if (r.value().empty()) r.fail("expected at least one agent");
+  if (r.value().size() > kMaxAgents)
+    r.fail("at most " + std::to_string(kMaxAgents) + " agents (got " +
+           std::to_string(r.value().size()) + ")");
   for (std::size_t i = 0; i < r.value().size(); ++i) {
     const Reader agent = r[i];
     AgentSpec a = parse_agent(agent, s);

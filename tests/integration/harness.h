@@ -1,7 +1,8 @@
 // Real processes on loopback for integration tests: start testbed-server and
 // testbed-robot daemons with ports chosen at run time, talk to the HTTP API, and stop
 // (or kill) every process a test started. Waits are bounded hang guards, never
-// timing assertions.
+// timing assertions. A sanitizer report on a child's stderr (./testbed test --sanitize,
+// --tsan) fails the test that started it.
 #pragma once
 
 #include <fcntl.h>
@@ -11,10 +12,13 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <gtest/gtest.h>
+
 #include <boost/asio/connect.hpp>
 #include <boost/asio/ip/tcp.hpp>
 #include <boost/beast/core.hpp>
 #include <boost/beast/http.hpp>
+#include <algorithm>
 #include <chrono>
 #include <filesystem>
 #include <fstream>
@@ -39,6 +43,18 @@ inline std::string source(const std::string& rel) {
   return std::string(TESTBED_SOURCE_DIR) + "/" + rel;
 }
 
+// The first sanitizer report in a process's stderr (AddressSanitizer, LeakSanitizer,
+// UndefinedBehaviorSanitizer, ThreadSanitizer), with the lines after it; "" if none.
+inline std::string sanitizer_report(const std::string& err) {
+  std::size_t at = std::string::npos;
+  for (const char* marker : {"ERROR: AddressSanitizer", "ERROR: LeakSanitizer", "runtime error:",
+                             "WARNING: ThreadSanitizer", "ERROR: ThreadSanitizer"})
+    at = std::min(at, err.find(marker));
+  if (at == std::string::npos) return "";
+  const std::size_t line = err.rfind('\n', at);
+  return err.substr(line == std::string::npos ? 0 : line + 1, 4000);
+}
+
 // A child process with stdout and stderr in files.
 class Process {
  public:
@@ -55,7 +71,13 @@ class Process {
       throw std::runtime_error("cannot start " + argv[0]);
     posix_spawn_file_actions_destroy(&fa);
   }
-  ~Process() { kill_now(); }
+  // Kills the process if it still runs, and fails the current test if the process's
+  // stderr holds a sanitizer report.
+  ~Process() {
+    kill_now();
+    if (const std::string report = sanitizer_report(err()); !report.empty())
+      ADD_FAILURE() << err_.filename().string() << " has a sanitizer report:\n" << report;
+  }
   Process(const Process&) = delete;
   Process& operator=(const Process&) = delete;
 
@@ -84,6 +106,13 @@ class Process {
       return -1;
     }
     return WIFEXITED(status_) ? WEXITSTATUS(status_) : 128 + WTERMSIG(status_);
+  }
+  // SIGTERM, then SIGKILL if it has not exited within `guard`: a process that exits by
+  // itself also runs LeakSanitizer's check at exit.
+  // Returns what wait_exit returns.
+  int stop(std::chrono::milliseconds guard = std::chrono::seconds(5)) {
+    signal(SIGTERM);
+    return wait_exit(guard);
   }
   void kill_now() {
     if (pid_ > 0) {
@@ -174,7 +203,12 @@ class Testbed {
     fs::remove_all(dir_);
     fs::create_directories(dir_);
   }
+  // Stops the server (it commands the daemons to stop), then the daemons; each gets
+  // SIGTERM and a few seconds before SIGKILL.
   ~Testbed() {
+    if (server_) server_->stop();
+    for (auto& d : daemons_)
+      if (d) d->stop();
     for (auto& d : daemons_) d.reset();
     server_.reset();
     fs::remove_all(dir_);
@@ -192,9 +226,12 @@ class Testbed {
     udp_port_ = static_cast<unsigned short>(std::stoi(m[1]));
     http_port_ = static_cast<unsigned short>(std::stoi(m[2]));
   }
-  Process& start_daemon(const std::string& name, const std::vector<std::string>& extra = {}) {
+  // A daemon of the server, or of whatever listens on `server_port` (testbed-netem).
+  Process& start_daemon(const std::string& name, const std::vector<std::string>& extra = {},
+                        unsigned short server_port = 0) {
+    const unsigned short port = server_port ? server_port : udp_port_;
     std::vector<std::string> argv = {bin("testbed-robot"), "--name", name, "--server",
-                                     "127.0.0.1:" + std::to_string(udp_port_)};
+                                     "127.0.0.1:" + std::to_string(port)};
     argv.insert(argv.end(), extra.begin(), extra.end());
     daemons_.push_back(std::make_unique<Process>(argv, dir_, "robot_" + name + "_" + std::to_string(daemons_.size())));
     return *daemons_.back();

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 
 #include "control/trajectory.h"
 
@@ -84,6 +85,55 @@ TEST(Extrapolate, PaperCircleReferenceIsExactToRoundOff) {
   EXPECT_LT((got.dp - want.dp).norm(), 1e-9);
 }
 
+TEST(Extrapolate, PaperCircleHalfASecondAheadOrBehindStaysOnTheCircle) {
+  // The horizon of a 50 ms link at time scale 10: along the path, the circle is exact.
+  const control::CircleTrajectory circle(0.5, 0.1, 0, 0, 0);
+  const InputSample in = reference_input(to_reference(circle.sample(10.0)));
+  for (const double d : {0.6, 0.3, -0.2}) {
+    const control::LeaderInfo got = extrapolate(in, 10.0 + d);
+    const control::LeaderInfo want = control::leader_from_reference(circle.sample(10.0 + d));
+    EXPECT_LT((got.p - want.p).norm(), 1e-10) << d;
+    EXPECT_LT((got.dp - want.dp).norm(), 1e-12) << d;
+    EXPECT_LT((got.ddp - want.ddp).norm(), 1e-12) << d;
+    EXPECT_NEAR(got.vd, 0.5, 1e-12) << d;
+    EXPECT_NEAR(got.omegad, 0.1, 1e-12) << d;
+  }
+}
+
+TEST(Extrapolate, LemniscateHalfASecondAheadIsBetterThanTheCartesianExpansion) {
+  // The paper's simulated lemniscate (a = 10 m, c = 0.1 rad/s), along its whole loop.
+  const control::LemniscateTrajectory lem(10, 0.1);
+  for (const double t0 : {0.0, 5.0, 15.7, 24.0, 40.0}) {
+    const control::ReferenceSample s = lem.sample(t0);
+    const InputSample in = reference_input(to_reference(s));
+    const double d = 0.5;
+    const control::LeaderInfo got = extrapolate(in, t0 + d);
+    const control::LeaderInfo want = control::leader_from_reference(lem.sample(t0 + d));
+    const Eigen::Vector2d taylor_p = s.p + d * s.dp + d * d / 2 * s.ddp + d * d * d / 6 * s.d3p;
+    const Eigen::Vector2d taylor_dp = s.dp + d * s.ddp + d * d / 2 * s.d3p;
+    std::printf("t0 %4.1f: |p| error %.2e m (Taylor %.2e), |dp| error %.2e m/s (Taylor %.2e)\n", t0,
+                (got.p - want.p).norm(), (taylor_p - want.p).norm(), (got.dp - want.dp).norm(),
+                (taylor_dp - want.dp).norm());
+    EXPECT_LT((got.p - want.p).norm(), 1e-5) << t0;
+    EXPECT_LT((got.dp - want.dp).norm(), 1e-4) << t0;
+    EXPECT_LT((got.p - want.p).norm(), (taylor_p - want.p).norm()) << t0;
+    EXPECT_LT((got.dp - want.dp).norm(), (taylor_dp - want.dp).norm()) << t0;
+    EXPECT_NEAR(got.omegad, want.omegad, 1e-4) << t0;
+  }
+}
+
+TEST(Extrapolate, AReferenceAtRestUsesTheTaylorExpansion) {
+  // A corner reference stops at its corner (no heading there): no NaN, and the expansion.
+  protocol::Reference r;
+  r.t = 1.0;
+  r.p = {0.5, 0.5};
+  r.ddp = {0.2, 0};
+  const control::LeaderInfo li = extrapolate(reference_input(r), 1.1);
+  EXPECT_NEAR(li.p.x(), 0.5 + 0.5 * 0.2 * 0.01, 1e-15);
+  EXPECT_EQ(li.p.y(), 0.5);
+  EXPECT_TRUE(std::isfinite(li.omegad));
+}
+
 TEST(Extrapolate, LeaderTurningAtConstantSpeedFollowsItsArc) {
   protocol::LeaderState l;
   l.experiment = 3, l.leader_id = 2, l.t = 8.0;
@@ -116,6 +166,28 @@ TEST(Extrapolate, StraightLeaderAcceleratingCoversTheKinematicDistance) {
   EXPECT_NEAR(got.p.x(), s * std::cos(0.5), 1e-12);
   EXPECT_NEAR(got.p.y(), s * std::sin(0.5), 1e-12);
   EXPECT_NEAR(got.vd, l.v + l.v_dot * d, 1e-12);
+}
+
+TEST(Extrapolate, ALeadersAccelerationsAreHeldForTheRateHorizonOnly) {
+  // A leader braking hard (1 m/s, −5 m/s²), predicted 0.74 s ahead (its state two slow
+  // hops away): held for ever, the braking would carry it 0.63 m backwards.
+  protocol::LeaderState l;
+  l.t = 2.0, l.x = 0, l.y = 0, l.theta = 0;
+  l.v = 1.0, l.v_dot = -5.0, l.omega = 0.1, l.omega_dot = 0.4;
+  const control::LeaderInfo far = extrapolate(leader_input(l), l.t + 0.74, 0.25);
+  EXPECT_NEAR(far.vd, 1.0 - 5.0 * 0.25, 1e-12);
+  EXPECT_NEAR(far.omegad, 0.1 + 0.4 * 0.25, 1e-12);
+  EXPECT_EQ(far.vd_dot, 0.0);  // the acceleration is over
+  EXPECT_EQ(far.omegad_dot, 0.0);
+  EXPECT_GT(far.p.x(), -0.1);
+  EXPECT_LT(far.p.x(), 0.2);
+  // Within the horizon, the unicycle at its accelerations, as without one.
+  const control::LeaderInfo near = extrapolate(leader_input(l), l.t + 0.2, 0.25);
+  const control::LeaderInfo open = extrapolate(leader_input(l), l.t + 0.2, 1e9);
+  EXPECT_NEAR(near.p.x(), open.p.x(), 1e-12);
+  EXPECT_NEAR(near.p.y(), open.p.y(), 1e-12);
+  EXPECT_NEAR(near.vd, 1.0 - 5.0 * 0.2, 1e-12);
+  EXPECT_EQ(near.vd_dot, -5.0);
 }
 
 TEST(Extrapolate, ZeroDeltaReturnsTheReferenceMessageValues) {

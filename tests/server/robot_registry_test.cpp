@@ -163,7 +163,7 @@ TEST(RobotRegistry, SweepMarksSilentLinksLostOnce) {
   EXPECT_TRUE(reg.sweep(kT0 + kLostAfterNs + 2).empty());  // already lost: not again
   // Traffic keeps a link alive.
   b->last_seen_ns = kT0 + 600'000'000;
-  EXPECT_TRUE(reg.sweep(kT0 + 1'000'000'000).empty());
+  EXPECT_TRUE(reg.sweep(kT0 + 600'000'000 + kLostAfterNs).empty());
   const auto later = reg.sweep(kT0 + 600'000'000 + kLostAfterNs + 1);
   ASSERT_EQ(later.size(), 1u);
   EXPECT_EQ(later[0], b);
@@ -242,6 +242,30 @@ TEST(RobotLink, ResetSequenceClearsTheCounters) {
   EXPECT_EQ(l.loss_percent(), 0.0);
   EXPECT_TRUE(l.account(100));
   EXPECT_EQ(l.first_seq, 100u);
+}
+
+TEST(RobotLink, ArriveTellsDuplicatesFromReorderedDatagrams) {
+  using A = RobotLink::Arrival;
+  RobotLink l;
+  EXPECT_EQ(l.arrive(100), A::kNewest);
+  EXPECT_EQ(l.arrive(100), A::kDuplicate);  // the same datagram twice
+  EXPECT_EQ(l.arrive(103), A::kNewest);
+  EXPECT_EQ(l.arrive(102), A::kLate);  // reordered: new to us, but older than 103
+  EXPECT_EQ(l.arrive(102), A::kDuplicate);
+  EXPECT_EQ(l.arrive(103), A::kDuplicate);
+  EXPECT_EQ(l.arrive(101), A::kLate);
+  EXPECT_EQ(l.duplicates, 3u);
+  EXPECT_EQ(l.late, 5u);
+  EXPECT_EQ(l.received, 4u);  // each datagram once
+  EXPECT_EQ(l.loss_percent(), 0.0);
+  // A jump of more than the window: the old ones are late, and no longer told apart.
+  EXPECT_EQ(l.arrive(300), A::kNewest);
+  EXPECT_EQ(l.arrive(299), A::kLate);
+  EXPECT_EQ(l.arrive(299), A::kDuplicate);
+  EXPECT_EQ(l.arrive(103), A::kLate);
+  l.reset_sequence();
+  EXPECT_EQ(l.duplicates, 0u);
+  EXPECT_EQ(l.arrive(5), A::kNewest);
 }
 
 // ---- InputLatency --------------------------------------------------------------------

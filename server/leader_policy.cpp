@@ -1,0 +1,25 @@
+#include "server/leader_policy.h"
+
+namespace testbed::server {
+
+control::FollowerConfig composed_follower(const sim::Scenario& sc, std::size_t i) {
+  const sim::AgentSpec& me = sc.agents[i];
+  control::FollowerConfig f = me.follower;
+  double lx = 0, ly = 0;
+  // The scenario has no cycles (parse_scenario), so the chain ends at the reference.
+  for (const sim::AgentSpec* a = &me;;) {
+    lx += a->follower.gains.L + a->follower.lx_off;
+    ly += a->follower.ly_off;
+    if (a->follows_reference()) break;
+    a = &sc.agents[static_cast<std::size_t>(sc.agent_index(a->leader))];
+  }
+  f.lx_off = lx - f.gains.L;
+  f.ly_off = ly;
+  if (f.ly_comp == control::LyCompMode::kSmooth && !control::smooth_lambda_valid(f.lx_off)) {
+    f.ly_comp = control::LyCompMode::kExact;
+    f.ly_derivatives = false;
+  }
+  return f;
+}
+
+}  // namespace testbed::server

@@ -1,0 +1,180 @@
+// Tests what server/hub.* does with datagrams a peer controls (docs/reliability.md,
+// "Limits"): oversized, truncated, garbage, wrong version, a bad body, and valid datagrams
+// from a sender that never said HELLO are dropped and counted in rejected_datagrams(); the
+// hub goes on serving (a HELLO sent after them is welcomed, a PING answered). Past
+// max_robots, a new name is refused with WELCOME "full" and a known one still gets in.
+#include <gtest/gtest.h>
+
+#include <array>
+#include <boost/asio/ip/udp.hpp>
+#include <chrono>
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "protocol/clock.h"
+#include "protocol/messages.h"
+#include "server/hub.h"
+
+namespace testbed::server {
+namespace {
+
+namespace asio = boost::asio;
+using asio::ip::udp;
+using namespace std::chrono_literals;
+
+constexpr auto kHangGuard = 10s;  // only there so a broken hub cannot hang ctest
+using Bytes = std::vector<std::uint8_t>;
+
+Bytes encoded(const protocol::Message& m, std::uint32_t sender = 0, std::uint32_t seq = 1) {
+  std::array<std::uint8_t, protocol::kMaxDatagram> buf{};
+  protocol::Header h;
+  h.sender = sender;
+  h.seq = seq;
+  h.send_time_ns = protocol::monotonic_ns();
+  const std::size_t n = protocol::encode(h, m, buf);
+  return Bytes(buf.begin(), buf.begin() + static_cast<std::ptrdiff_t>(n));
+}
+
+protocol::Hello hello(const std::string& name) {
+  protocol::Hello h;
+  h.name = protocol::Name(name);
+  h.params = {27, 1.42, 18.0, 9.47, 0.23, 0.101, 0};
+  h.control_rate = 100;
+  h.report_rate = 50;
+  return h;
+}
+
+class HubDatagrams : public ::testing::Test {
+ protected:
+  void make_hub(std::size_t max_robots = 256) {
+    hub_.emplace(io_, HubConfig{.udp = {asio::ip::make_address("127.0.0.1"), 0},
+                                .max_robots = max_robots,
+                                .verbose = false});
+    hub_->start();
+  }
+  udp::endpoint hub_endpoint() const {
+    return {asio::ip::make_address("127.0.0.1"), hub_->udp_port()};
+  }
+
+  // A peer on its own socket; replies it receives are decoded into `got`.
+  struct Peer {
+    explicit Peer(asio::io_context& io) : socket(io, udp::endpoint(udp::v4(), 0)) {}
+    udp::socket socket;
+    std::array<std::uint8_t, 2048> rx{};
+    udp::endpoint from;
+    std::vector<protocol::Decoded> got;
+  };
+  Peer& peer() {
+    peers_.push_back(std::make_unique<Peer>(io_));
+    Peer& p = *peers_.back();
+    receive(p);
+    return p;
+  }
+  void receive(Peer& p) {
+    p.socket.async_receive_from(asio::buffer(p.rx), p.from,
+                                [this, &p](boost::system::error_code ec, std::size_t n) {
+                                  if (ec) return;
+                                  p.got.push_back(protocol::decode({p.rx.data(), n}));
+                                  receive(p);
+                                });
+  }
+  void send(Peer& p, const Bytes& d) { p.socket.send_to(asio::buffer(d), hub_endpoint()); }
+  template <class Predicate>
+  void run_until(Predicate done) {
+    const auto deadline = std::chrono::steady_clock::now() + kHangGuard;
+    while (!done() && std::chrono::steady_clock::now() < deadline) io_.run_one_for(10ms);
+    ASSERT_TRUE(done());
+  }
+  // The WELCOME the peer got (after `skip` earlier replies), once it has come.
+  protocol::Welcome welcome(Peer& p, std::size_t skip = 0) {
+    std::optional<protocol::Welcome> w;
+    run_until([&] {
+      for (std::size_t i = skip; i < p.got.size(); ++i)
+        if (const auto* m = std::get_if<protocol::Welcome>(&p.got[i].message)) w = *m;
+      return w.has_value();
+    });
+    return w.value_or(protocol::Welcome{});
+  }
+
+  asio::io_context io_;
+  std::optional<Hub> hub_;
+  std::vector<std::unique_ptr<Peer>> peers_;
+};
+
+TEST_F(HubDatagrams, EveryKindOfBadDatagramIsCountedAndTheHubGoesOnServing) {
+  make_hub();
+  Peer& p = peer();
+  const Bytes ping = encoded(protocol::Ping{7}, 5);
+  std::vector<Bytes> bad;
+  bad.push_back(Bytes(protocol::kMaxDatagram + 1, 0x46));  // over the maximum
+  bad.push_back(Bytes(60000, 0));  // over the receive buffer: cut, still too long
+  bad.push_back(Bytes(ping.begin(), ping.begin() + 10));  // a truncated header
+  bad.push_back(Bytes{});                                 // empty
+  Bytes wrong_version = ping;
+  wrong_version[2] = 2;
+  bad.push_back(wrong_version);
+  Bytes unknown_type = ping;
+  unknown_type[3] = 99;
+  bad.push_back(unknown_type);
+  Bytes long_name = encoded(hello("a1"));
+  long_name[protocol::kHeaderSize] = 200;  // name length above 32: a bad body
+  bad.push_back(long_name);
+  bad.push_back(ping);  // valid, but robot 5 never said HELLO
+  std::mt19937 rng(6);  // seeded: the same garbage every run
+  for (int i = 0; i < 20; ++i) {
+    Bytes garbage(std::uniform_int_distribution<std::size_t>(1, 1500)(rng));
+    for (auto& b : garbage) b = static_cast<std::uint8_t>(rng());
+    bad.push_back(garbage);
+  }
+  for (const Bytes& d : bad) send(p, d);
+  // Datagrams from one socket arrive in order on loopback: once the WELCOME is back,
+  // every bad one before the HELLO has been handled.
+  send(p, encoded(hello("a1")));
+  const protocol::Welcome w = welcome(p);
+  EXPECT_EQ(w.status, protocol::WelcomeStatus::kOk);
+  EXPECT_EQ(hub_->rejected_datagrams(), bad.size());
+  EXPECT_TRUE(p.got.size() == 1) << "the hub answered a bad datagram";
+
+  send(p, encoded(protocol::Ping{8}, w.robot_id, 2));
+  run_until([&] { return p.got.size() == 2; });
+  ASSERT_TRUE(std::holds_alternative<protocol::Pong>(p.got[1].message));
+  EXPECT_EQ(std::get<protocol::Pong>(p.got[1].message).ping_id, 8u);
+  ASSERT_EQ(hub_->robots().body.size(), 1u);
+  EXPECT_EQ(hub_->robots().body[0]["name"], "a1");
+}
+
+TEST_F(HubDatagrams, DatagramsOfAKnownRobotFromAnotherAddressAreRejected) {
+  make_hub();
+  Peer& robot = peer();
+  send(robot, encoded(hello("a1")));
+  const std::uint32_t id = welcome(robot).robot_id;
+  Peer& spoofer = peer();
+  send(robot, encoded(protocol::Ping{1}, id, 2));  // the robot is fresh: its name is in use
+  send(spoofer, encoded(protocol::Ping{1}, id, 2));
+  send(spoofer, encoded(hello("a1")));  // the name is in use from another address
+  EXPECT_EQ(welcome(spoofer).status, protocol::WelcomeStatus::kNameInUse);
+  EXPECT_EQ(hub_->rejected_datagrams(), 1u);
+}
+
+TEST_F(HubDatagrams, PastMaxRobotsNewNamesAreRefusedAsFull) {
+  make_hub(2);
+  Peer& a = peer();
+  Peer& b = peer();
+  Peer& c = peer();
+  send(a, encoded(hello("a1")));
+  EXPECT_EQ(welcome(a).status, protocol::WelcomeStatus::kOk);
+  send(b, encoded(hello("a2")));
+  EXPECT_EQ(welcome(b).status, protocol::WelcomeStatus::kOk);
+  send(c, encoded(hello("a3")));
+  EXPECT_EQ(welcome(c).status, protocol::WelcomeStatus::kFull);
+  send(a, encoded(hello("a1"), 0, 2));  // a known robot saying HELLO again still gets in
+  EXPECT_EQ(welcome(a, 1).status, protocol::WelcomeStatus::kOk);
+  EXPECT_EQ(hub_->robots().body.size(), 2u);
+}
+
+}  // namespace
+}  // namespace testbed::server
