@@ -39,117 +39,13 @@ SETTLE_S="${FANOUT_SETTLE_S:-3}"
 CLIENTS="${FANOUT_CLIENTS:-10}"
 ROBOTS="${FANOUT_ROBOTS:-100}"
 WS_RATE="${FANOUT_WS_RATE:-20}"
-CLK_TCK="$(getconf CLK_TCK)"
 CONTROL_RATE=100 LOG_RATE=50 STREAM_RATE=50  # [Hz]; the report rate is max(log_rate, 50) = 50 Hz
 
-say() { printf '\033[1m[fanout]\033[0m %s\n' "$*" >&2; }
-die() { printf '[fanout] error: %s\n' "$*" >&2; exit 1; }
+BENCH_NAME=fanout LEFTOVER_GLOBS=('testbed-*' 'bench-*') CLIENT_NAME=bench-ws-fanout
+# shellcheck source=lib.sh
+source "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
 
-# ---------------------------------------------------------------- processes
-
-SERVER_PID="" ROBOTS_PID="" CLIENT_PID="" SLEEP_PID="" TMP=""
-
-# True while PID runs (a zombie, exited but not yet waited for, does not count).
-alive() {
-  local s
-  s="$(cat "/proc/$1/stat" 2>/dev/null)" || return 1
-  s="${s##*) }"
-  [ "${s%% *}" != Z ]
-}
-
-# SIGTERM, up to 5 s to exit, then SIGKILL; the exit status in STOP_RC.
-stop_pid() {
-  local pid="$1" name="$2"
-  STOP_RC=0
-  [ -n "$pid" ] || return 0
-  if alive "$pid"; then
-    kill -TERM "$pid" 2>/dev/null || true
-    for _ in $(seq 50); do alive "$pid" || break; sleep 0.1; done
-    if alive "$pid"; then
-      say "$name ($pid) did not exit 5 s after SIGTERM: SIGKILL"
-      kill -KILL "$pid" 2>/dev/null || true
-    fi
-  fi
-  wait "$pid" 2>/dev/null || STOP_RC=$?
-}
-
-# Processes of ours still there: children of this shell named testbed-* or bench-*.
-leftovers() {
-  local f s comm ppid
-  for f in /proc/[0-9]*/stat; do
-    s="$(cat "$f" 2>/dev/null)" || continue
-    comm="${s#*(}" comm="${comm%)*}"
-    s="${s##*) }"; read -r _ ppid _ <<<"$s"
-    [ "$ppid" = "$$" ] && [[ "$comm" == testbed-* || "$comm" == bench-* ]] && alive "${f//[^0-9]/}" &&
-      printf '%s(%s) ' "$comm" "${f//[^0-9]/}"
-  done
-  return 0
-}
-
-# The clients first, then the server (it commands the robots to stop and waits for their
-# ACKs), then the daemons. Exit statuses in STOP_RCS ("server/daemons").
-stop_all() {
-  local srv
-  stop_pid "$CLIENT_PID" bench-ws-fanout
-  stop_pid "$SERVER_PID" testbed-server; srv=$STOP_RC
-  stop_pid "$ROBOTS_PID" testbed-robot
-  STOP_RCS="$srv/$STOP_RC"
-  CLIENT_PID="" SERVER_PID="" ROBOTS_PID=""
-}
-
-cleanup() {
-  trap - EXIT INT TERM
-  [ -z "$SLEEP_PID" ] || kill "$SLEEP_PID" 2>/dev/null || true
-  stop_all
-  local left; left="$(leftovers)"
-  [ -z "$left" ] || { say "still running: $left(SIGKILL)"; for p in ${left//[^0-9 ]/}; do kill -KILL "$p" 2>/dev/null || true; done; }
-  [ -z "$TMP" ] || rm -rf "$TMP"
-}
-trap cleanup EXIT
-trap 'exit 130' INT TERM
-
-# CPU time (user + system) of PID and all its threads [clock ticks]; with a second
-# argument TID, of that one thread.
-cpu_ticks() {
-  local s f
-  s="$(cat "/proc/$1${2:+/task/$2}/stat")"
-  s="${s##*) }"
-  read -ra f <<<"$s"
-  echo $((f[11] + f[12]))  # fields 14 (utime) and 15 (stime) of proc(5)
-}
-
-now_s() { echo "${EPOCHREALTIME/,/.}"; }
-
-# sleep that a signal interrupts at once (a foreground sleep would hold the trap back).
-pause_s() {
-  sleep "$1" & SLEEP_PID=$!
-  wait "$SLEEP_PID" || true
-  SLEEP_PID=""
-}
-
-calc() { awk "BEGIN { printf \"%.${2:-1}f\", $1 }"; }
-
-# The median of the arguments (the middle one for an odd count).
-median() {
-  printf '%s\n' "$@" | sort -g | awk '{ v[NR] = $1 } END { if (NR % 2) print v[(NR + 1) / 2]; else print (v[NR / 2] + v[NR / 2 + 1]) / 2 }'
-}
-minimum() { printf '%s\n' "$@" | sort -g | head -1; }
-maximum() { printf '%s\n' "$@" | sort -g | tail -1; }
-
-# ---------------------------------------------------------------- HTTP and JSON
-
-# METHOD http://127.0.0.1:PORT/PATH [BODY_FILE] through bash's /dev/tcp (HTTP/1.0: the
-# server closes); prints the whole response.
-http() {
-  timeout 5 bash -c '
-    exec 3<>"/dev/tcp/127.0.0.1/$1" || exit 1
-    len=0; [ -z "$3" ] || len=$(wc -c <"$3")
-    printf "%s %s HTTP/1.0\r\nHost: 127.0.0.1\r\nContent-Type: application/json\r\nContent-Length: %s\r\n\r\n" "$0" "$2" "$len" >&3
-    [ -z "$3" ] || cat "$3" >&3
-    cat <&3' "$1" "$2" "$3" "${4:-}"
-}
-status_of() { sed -n '1s/^HTTP\/[0-9.]* \([0-9]*\).*/\1/p' <<<"$1"; }
-body_of() { sed '1,/^\r$/d' <<<"$1"; }
+# ---------------------------------------------------------------- JSON
 
 # A number from flat JSON (the server's keys are unique within what is searched).
 json_num() { sed -nE "s/.*\"$2\":(-?[0-9.eE+-]+).*/\1/p" <<<"$1"; }
@@ -166,6 +62,7 @@ telemetry() {
   printf '%s\n' "$body" >"$3"
   lat="$(json_obj "$body" state_to_snapshot_us)" tick="$(json_obj "$body" tick_us)"
   cpu="$(json_obj "$body" tick_cpu_us)"
+  # shellcheck disable=SC2034  # t names the caller's array
   t=([clients]="$(json_num "$body" clients)" [snapshots]="$(json_num "$body" snapshots)"
      [dropped]="$(json_num "$body" dropped)"
      [p50]="$(json_num "$lat" p50)" [p99]="$(json_num "$lat" p99)" [max]="$(json_num "$lat" max)"
@@ -244,9 +141,9 @@ measure() {
   if [ "$kind" = fanout ]; then
     wait "$CLIENT_PID" || { cat "$dir/clients.log" >&2; die "bench-ws-fanout failed"; }
     CLIENT_PID=""
-    while IFS='=' read -r key val; do [ -z "$val" ] || m[c_$key]="$val"; done <"$dir/clients.out"
+    while IFS='=' read -r key val; do [ -z "$val" ] || m["c_$key"]="$val"; done <"$dir/clients.out"
     [ "${m[c_clients]:-}" = "$CLIENTS" ] || die "bench-ws-fanout printed no results (see $dir/clients.out)"
-    [ "${ta[clients]}" = "$CLIENTS" ] && [ "${m[clients]}" = "$CLIENTS" ] ||
+    { [ "${ta[clients]}" = "$CLIENTS" ] && [ "${m[clients]}" = "$CLIENTS" ]; } ||
       die "the server counted ${ta[clients]} clients at the start of the window and ${m[clients]} at its end, not $CLIENTS"
   fi
 }
@@ -255,31 +152,19 @@ measure() {
 
 # Run k: results in the associative arrays BASE_k and FAN_k.
 run_once() {
-  local k="$1" dir="$OUT/run-$1" line udp http_port id r i running
+  local k="$1" dir="$OUT/run-$1" http_port id r running
   mkdir -p "$dir"
   local db="$TMP/run-$k"; mkdir -p "$db"
   write_scenario "$ROBOTS" $((SETTLE_S + 2 * WINDOW_S + 90)) >"$dir/scenario.json"
-  (cd "$db" && exec "$BIN/testbed-server" --udp-port 0 --http-port 0 --db "$db/testbed.db" \
-      --ws-rate "$WS_RATE" --quiet >"$dir/server.out" 2>"$dir/server.log") &
-  SERVER_PID=$!
-  for _ in $(seq 100); do
-    line="$(grep -m1 '^testbed-server: UDP' "$dir/server.out" 2>/dev/null || true)"
-    [ -n "$line" ] && break
-    alive "$SERVER_PID" || { cat "$dir/server.log" >&2; die "testbed-server did not start"; }
-    sleep 0.05
-  done
-  [ -n "$line" ] || die "testbed-server printed no ports in 5 s"
-  udp="$(sed -E 's/.*UDP [0-9.]+:([0-9]+),.*/\1/' <<<"$line")"
-  http_port="$(sed -E 's#.*HTTP http://[0-9.]+:([0-9]+)/.*#\1#' <<<"$line")"
-  "$BIN/testbed-robot" --fleet "$ROBOTS" --name-prefix r --server "127.0.0.1:$udp" --quiet \
-      >"$dir/robots.out" 2>"$dir/robots.log" &
-  ROBOTS_PID=$!
-  say "run $k: server $SERVER_PID (UDP $udp, HTTP $http_port), daemons $ROBOTS_PID"
+  SERVER_LOG_DIR="$dir" start_server "$db" --db "$db/testbed.db" --ws-rate "$WS_RATE" --quiet
+  start_fleet "$ROBOTS" r "$dir"
+  http_port="$HTTP_PORT"
+  say "run $k: server $SERVER_PID (UDP $UDP_PORT, HTTP $http_port), daemons $ROBOTS_PID"
 
   r="$(http POST "$http_port" /api/experiments "$dir/scenario.json")"
   [ "$(status_of "$r")" = 201 ] || die "POST /api/experiments: $(body_of "$r")"
   id="$(json_num "$(body_of "$r")" id)"
-  for i in $(seq 150); do  # 409 until every daemon is connected and assigned
+  for _ in $(seq 150); do  # 409 until every daemon is connected and assigned
     r="$(http POST "$http_port" "/api/experiments/$id/start")"
     [ "$(status_of "$r")" = 200 ] && break
     [ "$(status_of "$r")" = 409 ] || die "POST /api/experiments/$id/start: $(body_of "$r")"
@@ -287,7 +172,7 @@ run_once() {
     sleep 0.2
   done
   [ "$(status_of "$r")" = 200 ] || die "experiment $id did not start in 30 s: $(body_of "$r")"
-  for i in $(seq 100); do
+  for _ in $(seq 100); do
     running="$(robots_running "$http_port")"
     [ "$running" = "$ROBOTS" ] && break
     sleep 0.1
@@ -316,7 +201,7 @@ run_once() {
 # ---------------------------------------------------------------- main
 
 main() {
-  if [ "${1:-}" = -h ] || [ "${1:-}" = --help ]; then awk 'NR > 1 && !/^#/ { exit } NR > 1 { sub(/^# ?/, ""); print }' "$0"; return; fi
+  if [ "${1:-}" = -h ] || [ "${1:-}" = --help ]; then print_help; return; fi
   [ $# -le 1 ] || die "one argument at most, the build directory (the knobs are environment variables: see --help)"
   for b in testbed-server testbed-robot bench-ws-fanout bench-roundtrip-summary; do
     [ -x "$BIN/$b" ] || die "$BIN/$b is missing: cmake --build $BUILD_DIR --target testbed-server testbed-robot bench-ws-fanout bench-roundtrip-summary"
@@ -331,6 +216,7 @@ main() {
   local -a base_cpu fan_cpu diff ratio io_base io_fan io_diff io_ratio kinds rob_b rob_f cli per_client min_client total bytes size \
     p50_b p99_b p50_f p99_f mean_b mean_f tick50_b tick99_b tick50_f tick99_f cpu50_b cpu99_b cpu50_f cpu99_f cpu_diff age50 age99 snap_rate drops states events
   local k
+  # shellcheck disable=SC2178  # b and f: namerefs to the runs' arrays
   for k in $(seq "$RUNS"); do
     unset -n b f; local -n b="BASE_$k" f="FAN_$k"
     base_cpu+=("${b[srv_cpu]}") fan_cpu+=("${f[srv_cpu]}")
@@ -380,6 +266,7 @@ main() {
     echo
     echo "| run | order | server CPU base / fan-out [%] | ratio | mean base / fan-out [µs] | p50 base / fan-out [µs] | p99 base / fan-out [µs] | tick p50 / p99 base, fan-out [µs] | tick CPU p50 base / fan-out [µs] | per client [1/s] | age p50 / p99 [µs] |"
     echo "|---|---|---|---|---|---|---|---|---|---|---|"
+    # shellcheck disable=SC2178
     for k in $(seq "$RUNS"); do
       unset -n b f; local -n b="BASE_$k" f="FAN_$k"
       echo "| $k | $([ $((k % 2)) = 1 ] && echo "base first" || echo "fan-out first") | ${b[srv_cpu]} / ${f[srv_cpu]} | ${ratio[$((k - 1))]} | $(calc "${b[mean]}" 0) / $(calc "${f[mean]}" 0) | $(calc "${b[p50]}" 0) / $(calc "${f[p50]}" 0) | $(calc "${b[p99]}" 0) / $(calc "${f[p99]}" 0) | $(calc "${b[tick_p50]}" 0) / $(calc "${b[tick_p99]}" 0), $(calc "${f[tick_p50]}" 0) / $(calc "${f[tick_p99]}" 0) | $(calc "${b[cpu_p50]}" 0) / $(calc "${f[cpu_p50]}" 0) | $(calc "${f[c_snapshots_per_s_min]}" 2)–$(calc "${f[c_snapshots_per_s_max]}" 2) | $(calc "${f[c_age_p50_us]}" 0) / $(calc "${f[c_age_p99_us]}" 0) |"

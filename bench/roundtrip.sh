@@ -24,93 +24,17 @@ OUT="$ROOT/build/roundtrip"
 WINDOW_S="${ROUNDTRIP_WINDOW_S:-15}"
 SETTLE_S="${ROUNDTRIP_SETTLE_S:-3}"
 read -ra FLEETS <<<"${ROUNDTRIP_FLEETS:-4 100}"
-CLK_TCK="$(getconf CLK_TCK)"
 DEADLINE_S=150  # hard bound on the run after the build [s]
 CONTROL_RATE=100 LOG_RATE=50 STREAM_RATE=50  # [Hz]; the report rate is max(log_rate, 50) = 50 Hz
 
-say() { printf '\033[1m[roundtrip]\033[0m %s\n' "$*" >&2; }
-die() { printf '[roundtrip] error: %s\n' "$*" >&2; exit 1; }
+BENCH_NAME=roundtrip
+# shellcheck source=lib.sh
+source "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
 check_deadline() { [ "$SECONDS" -lt "$DEADLINE_S" ] || die "still running after ${DEADLINE_S} s: giving up"; }
 
 # ---------------------------------------------------------------- processes
 
-SERVER_PID="" ROBOTS_PID="" FLOOR_P50=""
-
-# True while PID runs (a zombie, exited but not yet waited for, does not count).
-alive() {
-  local s
-  s="$(cat "/proc/$1/stat" 2>/dev/null)" || return 1
-  s="${s##*) }"
-  [ "${s%% *}" != Z ]
-}
-
-# SIGTERM, up to 5 s to exit, then SIGKILL; the exit status in STOP_RC. Not in a
-# subshell: only this shell can wait for its children.
-stop_pid() {
-  local pid="$1" name="$2"
-  STOP_RC=0
-  [ -n "$pid" ] || return 0
-  if alive "$pid"; then
-    kill -TERM "$pid" 2>/dev/null || true
-    for _ in $(seq 50); do alive "$pid" || break; sleep 0.1; done
-    if alive "$pid"; then
-      say "$name ($pid) did not exit 5 s after SIGTERM: SIGKILL"
-      kill -KILL "$pid" 2>/dev/null || true
-    fi
-  fi
-  wait "$pid" 2>/dev/null || STOP_RC=$?
-}
-
-# Processes of ours still there: children of this shell named testbed-*.
-leftovers() {
-  local f s comm ppid
-  for f in /proc/[0-9]*/stat; do
-    s="$(cat "$f" 2>/dev/null)" || continue
-    comm="${s#*(}" comm="${comm%)*}"
-    s="${s##*) }"; read -r _ ppid _ <<<"$s"
-    [ "$ppid" = "$$" ] && [[ "$comm" == testbed-* ]] && alive "${f//[^0-9]/}" && printf '%s(%s) ' "$comm" "${f//[^0-9]/}"
-  done
-  return 0
-}
-
-# Server first: it sends STOP and waits (at most 1 s) for the daemons' ACKs.
-# Exit statuses in STOP_RCS ("server/daemons").
-stop_all() {
-  local srv
-  stop_pid "$SERVER_PID" testbed-server; srv=$STOP_RC
-  stop_pid "$ROBOTS_PID" testbed-robot
-  STOP_RCS="$srv/$STOP_RC"
-  SERVER_PID="" ROBOTS_PID=""
-}
-
-cleanup() {
-  trap - EXIT INT TERM
-  [ -z "$SLEEP_PID" ] || kill "$SLEEP_PID" 2>/dev/null || true
-  stop_all
-  local left; left="$(leftovers)"
-  [ -z "$left" ] || { say "still running: $left(SIGKILL)"; for p in ${left//[^0-9 ]/}; do kill -KILL "$p" 2>/dev/null || true; done; }
-}
-trap cleanup EXIT
-trap 'exit 130' INT TERM
-
-# CPU time (user + system) of PID and all its threads [clock ticks].
-cpu_ticks() {
-  local s f
-  s="$(cat "/proc/$1/stat")"
-  s="${s##*) }"
-  read -ra f <<<"$s"
-  echo $((f[11] + f[12]))  # fields 14 (utime) and 15 (stime) of proc(5)
-}
-
-now_s() { echo "${EPOCHREALTIME/,/.}"; }
-
-# sleep that a signal interrupts at once (a foreground sleep would hold the trap back).
-SLEEP_PID=""
-pause_s() {
-  sleep "$1" & SLEEP_PID=$!
-  wait "$SLEEP_PID" || true
-  SLEEP_PID=""
-}
+FLOOR_P50=""
 
 # Datagrams the kernel dropped on PID's UDP sockets because their receive buffer was full
 # (the `drops` column of /proc/net/udp, matched by socket inode).
@@ -122,22 +46,15 @@ udp_drops() {
 
 # ---------------------------------------------------------------- HTTP and JSON
 
-# GET http://127.0.0.1:PORT/PATH through bash's /dev/tcp (HTTP/1.0: the server closes).
-http_get() {
-  timeout 5 bash -c 'exec 3<>"/dev/tcp/127.0.0.1/$0" && printf "GET %s HTTP/1.0\r\nHost: 127.0.0.1\r\n\r\n" "$1" >&3 && cat <&3' "$1" "$2"
-}
-
 # Snapshot of the fleet from GET /api/robots into the associative array named $2; the
 # response is kept in file $3 if given.
 snapshot() {
   local port="$1" keep="${3:-/dev/null}" k v
   local -n into="$2"
   into=()
-  while IFS='=' read -r k v; do into[$k]="$v"; done < <(http_get "$port" /api/robots | tee "$keep" | "$BIN/bench-roundtrip-summary" --prefix P --period-us $((1000000 / CONTROL_RATE)) ${FLOOR_P50:+--floor-us "$FLOOR_P50"})
+  while IFS='=' read -r k v; do into["$k"]="$v"; done < <(http GET "$port" /api/robots | tee "$keep" | "$BIN/bench-roundtrip-summary" --prefix P --period-us $((1000000 / CONTROL_RATE)) ${FLOOR_P50:+--floor-us "$FLOOR_P50"})
   [ "${#into[@]}" -gt 0 ] || die "GET /api/robots on port $port gave nothing readable"
 }
-
-calc() { awk "BEGIN { printf \"%.${2:-1}f\", $1 }"; }
 
 # ---------------------------------------------------------------- the scenario
 
@@ -163,47 +80,34 @@ write_scenario() {
 
 # Runs N robots; leaves the results in the associative array FLEET_N (by name).
 run_fleet() {
-  local n="$1" dir="$OUT/fleet-$1" line udp http t_a t_b srv_a srv_b rob_a rob_b
+  local n="$1" dir="$OUT/fleet-$1" t_a t_b srv_a srv_b rob_a rob_b
   mkdir -p "$dir"
   write_scenario "$n" >"$dir/scenario.json"
   # In its own folder: the server records experiments (testbed.db) in its working directory.
   local db=()
   "$BIN/testbed-server" --help | grep -q -- '--db' && db=(--db "$dir/testbed.db")
-  (cd "$dir" && exec "$BIN/testbed-server" --udp-port 0 --http-port 0 --run "$dir/scenario.json" "${db[@]}" \
-      >"$dir/server.out" 2>"$dir/server.log") &
-  SERVER_PID=$!
-  for _ in $(seq 100); do
-    line="$(grep -m1 '^testbed-server: UDP' "$dir/server.out" 2>/dev/null || true)"
-    [ -n "$line" ] && break
-    alive "$SERVER_PID" || { cat "$dir/server.log" >&2; die "testbed-server did not start"; }
-    sleep 0.05
-  done
-  [ -n "$line" ] || die "testbed-server printed no ports in 5 s"
-  udp="$(sed -E 's/.*UDP [0-9.]+:([0-9]+),.*/\1/' <<<"$line")"
-  http="$(sed -E 's#.*http://[0-9.]+:([0-9]+)/.*#\1#' <<<"$line")"
-  "$BIN/testbed-robot" --fleet "$n" --name-prefix P --server "127.0.0.1:$udp" --quiet \
-      >"$dir/robots.out" 2>"$dir/robots.log" &
-  ROBOTS_PID=$!
-  say "$n robots: server $SERVER_PID (UDP $udp, HTTP $http), daemons $ROBOTS_PID; waiting for all to run"
+  start_server "$dir" --run "$dir/scenario.json" "${db[@]}"
+  start_fleet "$n" P "$dir"
+  say "$n robots: server $SERVER_PID (UDP $UDP_PORT, HTTP $HTTP_PORT), daemons $ROBOTS_PID; waiting for all to run"
 
   local -A a=() b=()
   for _ in $(seq 150); do  # the experiment starts once all N daemons are assigned
     check_deadline
     alive "$ROBOTS_PID" || { cat "$dir/robots.log" >&2; die "testbed-robot exited"; }
-    snapshot "$http" a
+    snapshot "$HTTP_PORT" a
     [ "${a[running]}" = "$n" ] && break
     sleep 0.2
   done
   [ "${a[running]}" = "$n" ] || die "$n robots: only ${a[running]} running after 30 s (see $dir/server.log)"
   pause_s "$SETTLE_S"
-  snapshot "$http" a "$dir/robots-start.http"; t_a="$(now_s)"; srv_a="$(cpu_ticks "$SERVER_PID")"; rob_a="$(cpu_ticks "$ROBOTS_PID")"
+  snapshot "$HTTP_PORT" a "$dir/robots-start.http"; t_a="$(now_s)"; srv_a="$(cpu_ticks "$SERVER_PID")"; rob_a="$(cpu_ticks "$ROBOTS_PID")"
   say "$n robots running; measuring for ${WINDOW_S} s"
   pause_s "$WINDOW_S"
-  snapshot "$http" b "$dir/robots-end.http"; t_b="$(now_s)"; srv_b="$(cpu_ticks "$SERVER_PID")"; rob_b="$(cpu_ticks "$ROBOTS_PID")"
+  snapshot "$HTTP_PORT" b "$dir/robots-end.http"; t_b="$(now_s)"; srv_b="$(cpu_ticks "$SERVER_PID")"; rob_b="$(cpu_ticks "$ROBOTS_PID")"
   local srv_drops rob_drops
   srv_drops="$(udp_drops "$SERVER_PID")" rob_drops="$(udp_drops "$ROBOTS_PID")"
   check_deadline
-  [ "${b[running]}" = "$n" ] && [ "${b[connected]}" = "$n" ] ||
+  { [ "${b[running]}" = "$n" ] && [ "${b[connected]}" = "$n" ]; } ||
     say "warning: at the end of the window only ${b[running]} of $n robots were running, ${b[connected]} connected"
 
   stop_all
@@ -233,7 +137,7 @@ run_fleet() {
 json_field() { sed -E "s/.*\"$2\":([-0-9.e]+).*/\1/" <<<"$1"; }
 
 main() {
-  if [ "${1:-}" = -h ] || [ "${1:-}" = --help ]; then awk 'NR > 1 && !/^#/ { exit } NR > 1 { sub(/^# ?/, ""); print }' "$0"; return; fi
+  if [ "${1:-}" = -h ] || [ "${1:-}" = --help ]; then print_help; return; fi
   [ $# -eq 0 ] || die "unknown argument '$1' (the knobs are environment variables: see --help)"
   if [ "${ROUNDTRIP_BUILD:-1}" = 0 ]; then
     say "ROUNDTRIP_BUILD=0: not building; using the binaries in $BIN as they are"
