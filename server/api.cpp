@@ -1,5 +1,6 @@
 #include "server/api.h"
 
+#include <boost/asio/post.hpp>
 #include <charconv>
 
 namespace testbed::server {
@@ -27,11 +28,26 @@ Handler with_id(F f) {
 
 }  // namespace
 
-void add_api_routes(Router& router, Hub& hub) {
+void add_api_routes(Router& router, Hub& hub, boost::asio::io_context* io,
+                    boost::asio::thread_pool* workers) {
   router.add("GET", "/api/robots", [&hub](const HttpRequest&) { return reply(hub.robots()); });
-  router.add("POST", "/api/experiments", [&hub](const HttpRequest& req) {
-    if (req.body.empty()) return json_error(400, "the request body must be a scenario (JSON)");
-    return reply(hub.create_experiment(req.body));
+  router.add_async("POST", "/api/experiments", [&hub, io, workers](HttpRequest req, HttpReply done) {
+    if (req.body.empty()) return done(json_error(400, "the request body must be a scenario (JSON)"));
+    if (!workers || !io) return done(reply(hub.create_experiment(req.body)));
+    // Parsed on the pool; the hub, which belongs to the io thread, takes the result there.
+    boost::asio::post(*workers, [&hub, io, done = std::move(done), text = std::move(req.body)]() mutable {
+      std::optional<sim::Scenario> sc;
+      try {
+        sc = sim::parse_scenario_text(text, "scenario");
+      } catch (const sim::ScenarioError& e) {
+        return done(json_response(400, {{"error", e.what()}, {"path", e.path()}, {"detail", e.detail()}}));
+      } catch (const std::exception& e) {
+        return done(json_error(500, e.what()));
+      }
+      boost::asio::post(*io, [&hub, done = std::move(done), text = std::move(text), sc = std::move(sc)]() mutable {
+        done(reply(hub.create_experiment(std::move(*sc), false, text)));
+      });
+    });
   });
   router.add("POST", "/api/experiments/{id}/start",
              with_id([&hub](int id) { return hub.start_experiment(id); }));

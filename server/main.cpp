@@ -153,14 +153,16 @@ int main(int argc, char** argv) {
   server::Router router;
   std::shared_ptr<server::Telemetry> telemetry;  // the dashboard's feed, GET /ws
   std::optional<server::HttpServer> http;
-  asio::thread_pool queries(2);  // store reads for the HTTP API, off the io thread
+  // Store reads and request parsing for the HTTP API, off the io thread (it streams to the
+  // robots).
+  asio::thread_pool queries(2);
   std::optional<server::StoreApi> store_api;
   try {
     hub.emplace(io, hc);
-    server::add_api_routes(router, *hub);
+    server::add_api_routes(router, *hub, &io, &queries);
     store_api.emplace(server::StoreApi{io, queries, o.db, *writer, *hub});
     server::add_store_routes(router, *store_api);
-    server::add_scenario_routes(router, o.scenarios);
+    server::add_scenario_routes(router, o.scenarios, &queries);
     const server::StaticFiles web{o.web, std::filesystem::path(o.web) / "node_modules" / "uplot" / "dist"};
     if (const std::string missing = server::check_static_files(web); !missing.empty() && !o.quiet)
       std::fprintf(stderr, "testbed-server: %s\n", missing.c_str());

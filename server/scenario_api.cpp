@@ -1,5 +1,6 @@
 #include "server/scenario_api.h"
 
+#include <boost/asio/post.hpp>
 #include <algorithm>
 #include <charconv>
 #include <fstream>
@@ -73,7 +74,22 @@ HttpResponse scenario_error(const sim::ScenarioError& e) {
   return json_response(400, {{"error", e.what()}, {"path", e.path()}, {"detail", e.detail()}});
 }
 
-void add_scenario_routes(Router& router, fs::path dir) {
+void reply_from_pool(boost::asio::thread_pool* workers, HttpReply reply,
+                     std::function<HttpResponse()> work) {
+  auto run = [reply = std::move(reply), work = std::move(work)] {
+    try {
+      reply(work());
+    } catch (const std::exception& e) {
+      reply(json_error(500, e.what()));
+    }
+  };
+  if (workers)
+    boost::asio::post(*workers, std::move(run));
+  else
+    run();
+}
+
+void add_scenario_routes(Router& router, fs::path dir, boost::asio::thread_pool* workers) {
   router.add("GET", "/api/scenarios", [dir](const HttpRequest&) {
     std::vector<fs::path> files;
     std::error_code ec;
@@ -109,29 +125,33 @@ void add_scenario_routes(Router& router, fs::path dir) {
     return json_response(200, j);
   });
 
-  router.add("POST", "/api/scenarios/check", [](const HttpRequest& req) {
-    if (req.body.empty()) return json_error(400, "the request body must be a scenario (JSON)");
-    // The check itself succeeds either way (200): a page validating as the user types
-    // gets its answer without a failed request in the browser's console.
-    try {
-      json out = summary(sim::parse_scenario_text(req.body, "scenario"));
-      out["ok"] = true;
-      return json_response(200, out);
-    } catch (const sim::ScenarioError& e) {
-      return json_response(200, {{"ok", false}, {"error", e.what()}, {"path", e.path()}, {"detail", e.detail()}});
-    }
+  router.add_async("POST", "/api/scenarios/check", [workers](HttpRequest req, HttpReply reply) {
+    if (req.body.empty()) return reply(json_error(400, "the request body must be a scenario (JSON)"));
+    reply_from_pool(workers, std::move(reply), [body = std::move(req.body)] {
+      // The check itself succeeds either way (200): a page validating as the user types
+      // gets its answer without a failed request in the browser's console.
+      try {
+        json out = summary(sim::parse_scenario_text(body, "scenario"));
+        out["ok"] = true;
+        return json_response(200, out);
+      } catch (const sim::ScenarioError& e) {
+        return json_response(200, {{"ok", false}, {"error", e.what()}, {"path", e.path()}, {"detail", e.detail()}});
+      }
+    });
   });
 
-  router.add("POST", "/api/scenarios/reference", [](const HttpRequest& req) {
+  router.add_async("POST", "/api/scenarios/reference", [workers](HttpRequest req, HttpReply reply) {
     HttpResponse error;
     const auto points = reference_points(req, error);
-    if (!points) return error;
-    if (req.body.empty()) return json_error(400, "the request body must be a scenario (JSON)");
-    try {
-      return json_response(200, reference_path(sim::parse_scenario_text(req.body, "scenario"), *points));
-    } catch (const sim::ScenarioError& e) {
-      return scenario_error(e);
-    }
+    if (!points) return reply(std::move(error));
+    if (req.body.empty()) return reply(json_error(400, "the request body must be a scenario (JSON)"));
+    reply_from_pool(workers, std::move(reply), [body = std::move(req.body), n = *points] {
+      try {
+        return json_response(200, reference_path(sim::parse_scenario_text(body, "scenario"), n));
+      } catch (const sim::ScenarioError& e) {
+        return scenario_error(e);
+      }
+    });
   });
 }
 

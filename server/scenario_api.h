@@ -1,9 +1,13 @@
 // The scenario routes the dashboard's control view uses: the scenario files of a folder,
 // checking a scenario without creating an experiment, and the reference path of a
-// scenario (to draw it). They parse small JSON documents and run on the io thread.
+// scenario (to draw it). Parsing a body (up to the 1 MiB limit) and sampling a reference
+// run on the worker pool when one is given, so that the io thread, which also streams
+// the REFERENCE to the robots, is never held by a request.
 #pragma once
 
+#include <boost/asio/thread_pool.hpp>
 #include <filesystem>
+#include <functional>
 #include <nlohmann/json.hpp>
 
 #include "server/http_server.h"
@@ -27,6 +31,14 @@ HttpResponse scenario_error(const sim::ScenarioError& e);
 // GET /api/scenarios/{name} (the file's JSON), POST /api/scenarios/check (200 with a
 // summary and "ok": true, or "ok": false with the error, path and detail that
 // POST /api/experiments would answer with 400) and POST /api/scenarios/reference.
-void add_scenario_routes(Router& router, std::filesystem::path dir);
+// `workers` runs the POST routes' parsing (inline on the io thread when null); it must
+// outlive the router.
+void add_scenario_routes(Router& router, std::filesystem::path dir,
+                         boost::asio::thread_pool* workers = nullptr);
+
+// Runs `work` on `workers` (inline when null) and replies with what it returns; an
+// exception it throws is a 500 with its message.
+void reply_from_pool(boost::asio::thread_pool* workers, HttpReply reply,
+                     std::function<HttpResponse()> work);
 
 }  // namespace testbed::server

@@ -41,7 +41,9 @@ class DashboardRoutes : public ::testing::Test {
   HttpResponse call(const std::string& method, const std::string& target, const std::string& body = "") {
     HttpRequest r = request(method, target);
     r.body = body;
-    return router_.dispatch(r);
+    HttpResponse out;
+    router_.dispatch_async(r, [&out](HttpResponse response) { out = std::move(response); });
+    return out;  // no worker pool: every route answers before dispatch_async returns
   }
 
   fs::path dir_;
