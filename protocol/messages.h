@@ -50,6 +50,8 @@ enum class Mode : std::uint8_t {
   kHolding = 3,   // no fresh data for hold_timeout: extrapolating the last one
   kStopped = 4,   // controlled stop (STOP, stop_timeout, or end); resumes on fresh data after a timeout
   kEstopped = 5,  // ESTOP: zero torque until the next ASSIGN
+  kFault = 6,     // the drive reports a fault (hardware): zero torque; the mode it had
+                  // comes back when the drive does (docs/hardware.md)
 };
 const char* to_string(Mode m);
 

@@ -262,7 +262,7 @@ void RobotAgent::fill_state(protocol::State& st, const control::RobotState& s,
                             const DriveReading& r, const InputSample& in) const {
   st.experiment = experiment_;
   st.t = time();
-  st.mode = mode_;
+  st.mode = drive_fault_ ? Mode::kFault : mode_;  // reported; the state machine goes on
   st.stop_reason = stop_reason_;
   st.x = s.x, st.y = s.y, st.theta = s.theta;
   if (r.true_pose) {

@@ -115,12 +115,13 @@ export function interp_path(path, t) {
 
 /**
  * Link state of a robot, from its link and mode: link lost → "lost"; holding → "holding";
- * stopped / estop(ped) → "stopped"; otherwise "connected".
+ * stopped / estop(ped) / fault (a hardware drive fault) → "stopped"; otherwise "connected".
  */
 export function link_state(link, mode) {
   if (link === 'lost') return 'lost';
   if (mode === 'holding') return 'holding';
-  if (typeof mode === 'string' && (mode === 'stopped' || mode.startsWith('estop'))) return 'stopped';
+  if (typeof mode === 'string' && (mode === 'stopped' || mode === 'fault' || mode.startsWith('estop')))
+    return 'stopped';
   return 'connected';
 }
 

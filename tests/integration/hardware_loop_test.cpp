@@ -239,9 +239,10 @@ TEST(HardwareLoop, EachBoardFaultStopsTheRobotSafelyAndItRecovers) {
     EXPECT_TRUE(eventually(
         [&] {
           const json s = a1()["state"];
-          return s["tau_r"] == 0.0 && s["tau_l"] == 0.0;
+          return s["tau_r"] == 0.0 && s["tau_l"] == 0.0 && s["mode"] == "fault";
         },
-        5s));
+        5s))
+        << "STATE reports mode fault with zero torque";
     // The robot coasts to rest with the motors at zero torque.
     ASSERT_TRUE(
         eventually([&] { return b1.event_time("fault " + kind + " ends", t_begin) >= 0; }, 10s));
@@ -281,6 +282,14 @@ TEST(HardwareLoop, EachBoardFaultStopsTheRobotSafelyAndItRecovers) {
     EXPECT_LT(t_enabled - t_end, 2.0);
   }
   EXPECT_EQ(robot(tb.get("/api/robots").body, "a1")["link"], "connected");
+  // Every fault is in the experiment's record: a `mode fault` event, then back to running.
+  int fault_events = 0;
+  EXPECT_TRUE(eventually([&] {
+    fault_events = 0;
+    for (const json& ev : tb.get("/api/experiments/1/events").body)
+      if (ev["kind"] == "mode" && ev["detail"]["mode"] == "fault") ++fault_events;
+    return fault_events >= static_cast<int>(faults.size());
+  }, 5s)) << fault_events << " mode fault events";
   tb.server().signal(SIGTERM);
   EXPECT_EQ(tb.server().wait_exit(), 0);
   d1.signal(SIGTERM);

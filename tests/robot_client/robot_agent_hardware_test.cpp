@@ -103,9 +103,10 @@ TEST_F(HardwareAgent, AFaultIsZeroTorqueWithTheErrorStillReported) {
       EXPECT_EQ(out.state.tau_r, 0.0);
       EXPECT_EQ(out.state.u1, 0.0);
       EXPECT_GT(std::hypot(out.state.ex, out.state.ey), 0.1) << "e is not hidden by the fault";
-      EXPECT_EQ(out.state.mode, Mode::kRunning);
+      EXPECT_EQ(out.state.mode, Mode::kFault) << "the fault is reported in STATE";
     }
   }
+  EXPECT_EQ(agent.mode(), Mode::kRunning) << "the experiment's mode goes on under the fault";
   EXPECT_TRUE(agent.drive_fault());
   EXPECT_EQ(agent.drive_fault_reason(), "no encoder frame for more than 50 ms");
   EXPECT_EQ(agent.drive_faults(), 1u);
@@ -117,6 +118,11 @@ TEST_F(HardwareAgent, AFaultIsZeroTorqueWithTheErrorStillReported) {
   drive.next.fault = false;
   EXPECT_FALSE(zero(agent.tick(fresh()).tau));
   EXPECT_FALSE(agent.drive_fault());
+  for (int k = 0; k < 30; ++k) {
+    if (const TickOutput out = agent.tick(fresh()); out.report_due) {
+      EXPECT_EQ(out.state.mode, Mode::kRunning) << "back from the fault";
+    }
+  }
   drive.next.fault = true;
   agent.tick(fresh());
   EXPECT_EQ(agent.drive_faults(), 2u);
