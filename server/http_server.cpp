@@ -172,7 +172,14 @@ void Router::add_route(const std::string& method, const std::string& pattern, Ro
     route.segments.push_back(segment);
   }
   route.method = method;
+  route.pattern = pattern;
   routes_.push_back(std::move(route));
+}
+
+std::vector<Router::RouteInfo> Router::routes() const {
+  std::vector<RouteInfo> out;
+  for (const Route& route : routes_) out.push_back({route.method, route.pattern});
+  return out;
 }
 
 const Router::Route* Router::find(HttpRequest& request, HttpResponse& error) const {
@@ -206,6 +213,12 @@ const Router::Route* Router::find(HttpRequest& request, HttpResponse& error) con
     error.headers.emplace_back("Allow", std::move(allow));
   } else {
     request.params = std::move(best_params);
+    if (guard_) {
+      if (auto refusal = guard_(request, best->pattern)) {
+        error = std::move(*refusal);
+        return nullptr;
+      }
+    }
   }
   return best;
 }

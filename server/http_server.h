@@ -84,9 +84,19 @@ using UpgradeHandler = std::function<std::optional<HttpResponse>(
     boost::beast::tcp_stream& stream,
     boost::beast::http::request<boost::beast::http::string_body>& request)>;
 
+// Runs after a request matched a route and before its handler, with the route's pattern
+// ("/api/experiments/{id}"): a response answers the request instead (e.g. 401) and the
+// handler is not called; nullopt lets the request through. Must not throw or block.
+using RouteGuard =
+    std::function<std::optional<HttpResponse>(const HttpRequest& request, const std::string& pattern)>;
+
 // Routes by method and path pattern; segments in braces capture: "/api/experiments/{id}".
 class Router {
  public:
+  struct RouteInfo {
+    std::string method;
+    std::string pattern;
+  };
   void add(const std::string& method, const std::string& pattern, Handler handler);
   void add_async(const std::string& method, const std::string& pattern, AsyncHandler handler);
   // 404 {"error": "no route ..."} for an unknown path, 405 with an Allow header for a
@@ -97,6 +107,12 @@ class Router {
   // async handler defers it). An exception thrown by an async handler before it replied
   // becomes 500; after it replied, it is ignored.
   void dispatch_async(HttpRequest request, HttpReply reply) const;
+
+  // Every request that matches a route passes `guard` first (one guard; a second call
+  // replaces it). Routing errors (400, 404, 405) are answered before it.
+  void guard(RouteGuard guard) { guard_ = std::move(guard); }
+  // The routes added so far, in order.
+  std::vector<RouteInfo> routes() const;
 
   // WebSocket upgrades to exactly `path` (the target before any '?') go to `handler`;
   // other requests to it are routed as usual. A second call for a path replaces the first.
@@ -115,15 +131,17 @@ class Router {
  private:
   struct Route {
     std::string method;
+    std::string pattern;
     std::vector<std::string> segments;
     Handler handler;  // exactly one of the two is set
     AsyncHandler async_handler;
   };
   void add_route(const std::string& method, const std::string& pattern, Route route);
   // The route for the request (filling its path, query and params), or nullptr with the
-  // 400, 404 or 405 answer in `error`.
+  // 400, 404 or 405 answer, or the guard's refusal, in `error`.
   const Route* find(HttpRequest& request, HttpResponse& error) const;
   std::vector<Route> routes_;
+  RouteGuard guard_;
   std::map<std::string, UpgradeHandler> upgrades_;
 };
 

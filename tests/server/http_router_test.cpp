@@ -122,6 +122,56 @@ struct Replies {
   }
 };
 
+TEST(RouterGuardTest, SeesTheMatchedPatternAndItsRefusalKeepsTheHandlerFromRunning) {
+  Router router;
+  int calls = 0;
+  router.add("POST", "/api/items/{id}", [&calls](const HttpRequest&) {
+    ++calls;
+    return json_response(200, {{"ran", true}});
+  });
+  router.add_async("POST", "/api/async", [&calls](HttpRequest, HttpReply reply) {
+    ++calls;
+    reply(json_response(200, {{"ran", true}}));
+  });
+  std::vector<std::string> seen;
+  router.guard([&seen](const HttpRequest& r, const std::string& pattern) -> std::optional<HttpResponse> {
+    seen.push_back(pattern);
+    if (r.headers.contains("x-pass")) return std::nullopt;
+    return json_error(401, "no");
+  });
+  HttpRequest refused = request("POST", "/api/items/7");
+  EXPECT_EQ(router.dispatch(refused).status, 401);
+  Replies replies;
+  router.dispatch_async(request("POST", "/api/async"), replies.reply());
+  ASSERT_EQ(replies.got.size(), 1u);
+  EXPECT_EQ(replies.got[0].status, 401);
+  EXPECT_EQ(calls, 0);
+  HttpRequest passed = request("POST", "/api/items/7");
+  passed.headers["x-pass"] = "1";
+  EXPECT_EQ(router.dispatch(passed).status, 200);
+  EXPECT_EQ(calls, 1);
+  EXPECT_EQ(seen, (std::vector<std::string>{"/api/items/{id}", "/api/async", "/api/items/{id}"}));
+  // Routing errors are answered before the guard is asked.
+  HttpRequest unknown = request("POST", "/nowhere");
+  EXPECT_EQ(router.dispatch(unknown).status, 404);
+  HttpRequest wrong_method = request("GET", "/api/items/7");
+  EXPECT_EQ(router.dispatch(wrong_method).status, 405);
+  EXPECT_EQ(seen.size(), 3u);
+}
+
+TEST(RouterGuardTest, RoutesListsMethodsAndPatternsInOrder) {
+  Router router;
+  const Handler ok = [](const HttpRequest&) { return json_response(200, {}); };
+  router.add("GET", "/a/{id}", ok);
+  router.add_async("PATCH", "/b", [](HttpRequest, HttpReply reply) { reply(json_response(200, {})); });
+  const auto routes = router.routes();
+  ASSERT_EQ(routes.size(), 2u);
+  EXPECT_EQ(routes[0].method, "GET");
+  EXPECT_EQ(routes[0].pattern, "/a/{id}");
+  EXPECT_EQ(routes[1].method, "PATCH");
+  EXPECT_EQ(routes[1].pattern, "/b");
+}
+
 TEST(RouterAsyncTest, DispatchAsyncAnswersSyncRoutesAndRoutingErrorsAtOnce) {
   const Router router = make_router();
   Replies replies;
