@@ -19,7 +19,8 @@ add_library(server_lib
   websocket_session.cpp
   scenario_api.cpp
   static_files.cpp
-  auth_token.cpp)
+  auth_token.cpp
+  access_policy.cpp)
 target_include_directories(server_lib PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(server_lib PUBLIC sim protocol db Boost::boost Boost::system Threads::Threads
   nlohmann_json::nlohmann_json)

@@ -5,13 +5,17 @@
 #include <boost/asio/thread_pool.hpp>
 #include <charconv>
 #include <cstdio>
+#include <filesystem>
 #include <memory>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "db/store.h"
 #include "db/writer.h"
+#include "server/access_policy.h"
 #include "server/api.h"
+#include "server/auth_token.h"
 #include "server/store_api.h"
 #include "server/http_server.h"
 #include "server/hub.h"
@@ -29,8 +33,10 @@ using namespace testbed;
 constexpr const char* kUsage =
     "usage: testbed-server [--bind 127.0.0.1] [--udp-port 47800] [--http-port 8080]\n"
     "                      [--time-scale S] [--run SCENARIO.json] [--db FILE] [--ws-rate HZ]\n"
-    "                      [--web DIR] [--scenarios DIR] [--quiet]\n"
-    "  Port 0 picks a free port; the ports taken are printed on stdout.\n"
+    "                      [--web DIR] [--scenarios DIR] [--token-file FILE]\n"
+    "                      [--allow-origin ORIGIN]... [--quiet]\n"
+    "  Port 0 picks a free port; the ports taken are printed on stdout, with the dashboard's\n"
+    "  address and its token (http://127.0.0.1:PORT/#token=...).\n"
     "  --time-scale S runs experiments S times faster than wall time (simulated plants only).\n"
     "  --run FILE creates the experiment and starts it once every daemon it names is connected.\n"
     "  --db FILE records every experiment (default testbed.db in the working directory).\n"
@@ -38,6 +44,10 @@ constexpr const char* kUsage =
     "  --web DIR: the dashboard served at / (default: web/ of the source tree).\n"
     "  --scenarios DIR: the scenario files the dashboard offers (default: scenarios/ of the\n"
     "  source tree).\n"
+    "  --token-file FILE: the bearer token every change over HTTP needs (docs/api.md); the\n"
+    "  file must exist, readable by its owner only. Default: testbed.token beside --db (in\n"
+    "  the working directory for :memory:), made with a new random token if missing.\n"
+    "  --allow-origin ORIGIN: also let pages from ORIGIN (http://host:port) open /ws.\n"
     "  Exit codes: 0 stopped by SIGINT/SIGTERM, 1 runtime failure, 2 bad usage.\n";
 
 struct Options {
@@ -49,6 +59,8 @@ struct Options {
   double ws_rate = 20;
   std::string web = TESTBED_WEB_DIR;
   std::string scenarios = TESTBED_SCENARIO_DIR;
+  std::string token_file;  // empty: default_token_path(db), created if missing
+  std::vector<std::string> allowed_origins;
   bool quiet = false;
 };
 
@@ -93,6 +105,8 @@ Options parse(int argc, char** argv) {
     else if (a == "--db") o.db = value();
     else if (a == "--web") o.web = value();
     else if (a == "--scenarios") o.scenarios = value();
+    else if (a == "--token-file") o.token_file = value();
+    else if (a == "--allow-origin") o.allowed_origins.push_back(value());
     else if (a == "--quiet") o.quiet = true;
     else if (a == "-h" || a == "--help") throw UsageError("");
     else throw UsageError("unknown option '" + a + "'");
@@ -141,6 +155,28 @@ int main(int argc, char** argv) {
     return 1;
   }
 
+  // The token, before anything listens: every change over HTTP needs it.
+  std::shared_ptr<const server::AccessPolicy> access;
+  std::string token;
+  try {
+    const server::TokenFile tf = o.token_file.empty()
+                                     ? server::load_or_create_token(server::default_token_path(o.db))
+                                     : server::load_token(o.token_file);
+    token = tf.token;
+    const std::string where = std::filesystem::absolute(tf.path).string();
+    access = std::make_shared<const server::AccessPolicy>(
+        server::AccessConfig{tf.token, where, o.allowed_origins});
+    if (!o.quiet)
+      std::fprintf(stderr, "testbed-server: token in %s%s (changes over HTTP need it)\n", where.c_str(),
+                   tf.created ? ", new" : "");
+  } catch (const server::TokenError& e) {
+    std::fprintf(stderr, "testbed-server: %s\n", e.what());
+    return 1;
+  } catch (const std::invalid_argument& e) {  // a bad --allow-origin
+    std::fprintf(stderr, "testbed-server: %s\n", e.what());
+    return 2;
+  }
+
   asio::io_context io;
   const auto addr = asio::ip::make_address(o.bind);
   server::HubConfig hc;
@@ -174,8 +210,9 @@ int main(int argc, char** argv) {
     hub->on_event([weak = std::weak_ptr(telemetry)](const nlohmann::json& event) {
       if (const auto t = weak.lock()) t->publish_event(event);
     });
-    router.upgrade("/ws", server::websocket_upgrade_handler(telemetry));
+    router.upgrade("/ws", server::guard_upgrade(access, server::websocket_upgrade_handler(telemetry)));
     server::add_telemetry_routes(router, telemetry, [&](auto& a) { hub->state_arrivals(a); });
+    router.guard(server::route_guard(access));
     http.emplace(io, asio::ip::tcp::endpoint(addr, static_cast<unsigned short>(o.http_port)), router,
                  server::HttpLimits{}, &queries);
   } catch (const boost::system::system_error& e) {
@@ -185,8 +222,14 @@ int main(int argc, char** argv) {
   hub->start();
   telemetry->start();
   http->start();
-  std::printf("testbed-server: UDP %s:%u, HTTP http://%s:%u/api/robots, dashboard http://%s:%u/\n",
-              o.bind.c_str(), hub->udp_port(), o.bind.c_str(), http->port(), o.bind.c_str(), http->port());
+  std::printf("testbed-server: UDP %s:%u, HTTP http://%s:%u/api/robots\n", o.bind.c_str(),
+              hub->udp_port(), o.bind.c_str(), http->port());
+  // The one place the token is printed: the page takes it from the address (like Jupyter).
+  const std::string host = addr.is_unspecified() ? "127.0.0.1"
+                           : addr.is_v6()        ? "[" + addr.to_string() + "]"
+                                                 : addr.to_string();
+  std::printf("testbed-server: dashboard: http://%s:%u/#token=%s\n", host.c_str(), http->port(),
+              token.c_str());
   std::fflush(stdout);
   if (run) {
     const server::ApiReply r = hub->create_experiment(std::move(*run), true);

@@ -239,7 +239,7 @@ TEST_F(BadInput, BodiesOverTheLimitAre413AndAtTheLimitAreRead) {
   // Exactly at the limit: read, parsed, and refused for what it says, not its size.
   std::string at_limit = "{\"name\": 5}";
   at_limit += std::string(kMaxBody - at_limit.size(), ' ');
-  const HttpResult r = http(port(), "POST", "/api/experiments", at_limit);
+  const HttpResult r = http(port(), "POST", "/api/experiments", at_limit, tb_.authorization());
   expect_error(r, 400, "a body at the limit");
   EXPECT_EQ(r.body["error"], "scenario: name: expected a string");
 }

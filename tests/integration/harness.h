@@ -158,9 +158,11 @@ struct HttpResult {
   std::string content_type;
 };
 
-// One blocking HTTP request to 127.0.0.1:port.
+using HttpHeaders = std::vector<std::pair<std::string, std::string>>;
+
+// One blocking HTTP request to 127.0.0.1:port, with extra `headers`.
 inline HttpResult http(unsigned short port, const std::string& method, const std::string& target,
-                       const std::string& body = "") {
+                       const std::string& body = "", const HttpHeaders& headers = {}) {
   namespace beast = boost::beast;
   namespace http = beast::http;
   boost::asio::io_context io;
@@ -170,6 +172,7 @@ inline HttpResult http(unsigned short port, const std::string& method, const std
   http::request<http::string_body> req{http::string_to_verb(method), target, 11};
   req.set(http::field::host, "127.0.0.1");
   req.set(http::field::content_type, "application/json");
+  for (const auto& [name, value] : headers) req.set(name, value);
   req.body() = body;
   req.prepare_payload();
   http::write(stream, req);
@@ -216,7 +219,8 @@ class Testbed {
   const fs::path& dir() const { return dir_; }
 
   // Starts the server on free ports (or the UDP port given, to restart it where its
-  // daemons look for it); extra args appended.
+  // daemons look for it); extra args appended. Its token (testbed.token beside the
+  // database, or the --token-file given) is read once it has started.
   void start_server(const std::vector<std::string>& extra = {}, unsigned short udp_port = 0) {
     std::vector<std::string> argv = {bin("testbed-server"), "--udp-port", std::to_string(udp_port), "--http-port", "0",
                                      "--db", (dir_ / "testbed.db").string()};
@@ -225,6 +229,12 @@ class Testbed {
     const std::smatch m = server_->wait_for_output(std::regex(R"(UDP 127\.0\.0\.1:(\d+), HTTP http://127\.0\.0\.1:(\d+)/)"));
     udp_port_ = static_cast<unsigned short>(std::stoi(m[1]));
     http_port_ = static_cast<unsigned short>(std::stoi(m[2]));
+    fs::path token_file = dir_ / "testbed.token";
+    for (std::size_t i = 0; i + 1 < extra.size(); ++i)
+      if (extra[i] == "--token-file") token_file = extra[i + 1];
+    std::ifstream in(token_file);
+    std::getline(in, token_);
+    if (token_.empty()) throw std::runtime_error("the server started without a token in " + token_file.string());
   }
   // A daemon of the server, or of whatever listens on `server_port` (testbed-netem).
   Process& start_daemon(const std::string& name, const std::vector<std::string>& extra = {},
@@ -240,12 +250,16 @@ class Testbed {
   std::vector<std::unique_ptr<Process>>& daemons() { return daemons_; }
   unsigned short http_port() const { return http_port_; }
   unsigned short udp_port() const { return udp_port_; }
+  // The server's token, and the header that sends it.
+  const std::string& token() const { return token_; }
+  HttpHeaders authorization() const { return {{"Authorization", "Bearer " + token_}}; }
+  // Reads go without the token (open on loopback); changes carry it.
   HttpResult get(const std::string& target) { return http(http_port_, "GET", target); }
   HttpResult post(const std::string& target, const std::string& body = "") {
-    return http(http_port_, "POST", target, body);
+    return http(http_port_, "POST", target, body, authorization());
   }
   HttpResult patch(const std::string& target, const std::string& body) {
-    return http(http_port_, "PATCH", target, body);
+    return http(http_port_, "PATCH", target, body, authorization());
   }
   // Writes a scenario file into the test's folder.
   std::string write_scenario(const std::string& file, const nlohmann::json& j) {
@@ -259,6 +273,7 @@ class Testbed {
   std::unique_ptr<Process> server_;
   std::vector<std::unique_ptr<Process>> daemons_;
   unsigned short udp_port_ = 0, http_port_ = 0;
+  std::string token_;
 };
 
 inline nlohmann::json load_json(const std::string& path) {
