@@ -1,5 +1,9 @@
 // fetch() wrapper for the testbed's JSON API: every failure becomes an ApiError whose
-// message names the request and the server's {"error": ...} text.
+// message names the request and the server's {"error": ...} text. Requests that may
+// change something (every method but GET and HEAD) carry the server's token, when the
+// page has one (auth.js); a 401 answer tells auth.js, which has the page ask for it.
+
+import { token, unauthorized } from './auth.js';
 
 export class ApiError extends Error {
   /**
@@ -25,6 +29,8 @@ export async function api(method, path, body, { signal } = {}) {
     init.headers['Content-Type'] = 'application/json';
     init.body = typeof body === 'string' ? body : JSON.stringify(body);
   }
+  const t = token();
+  if (t && method !== 'GET' && method !== 'HEAD') init.headers.Authorization = `Bearer ${t}`;
   let res;
   try {
     res = await fetch(path, init);
@@ -44,6 +50,7 @@ export async function api(method, path, body, { signal } = {}) {
     try { data = JSON.parse(text); } catch { data = text; }
   }
   if (!res.ok) {
+    if (res.status === 401) unauthorized(data && typeof data === 'object' ? data : null);
     const msg = data && typeof data === 'object' && data.error ? data.error : `HTTP ${res.status} ${res.statusText}`.trim();
     throw new ApiError(res.status, data, `${method} ${path}: ${msg}`);
   }

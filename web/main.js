@@ -3,6 +3,7 @@
 
 import { Feed } from './feed.js';
 import { get, post } from './api.js';
+import { take_token_from_location, token, set_token, on_unauthorized } from './auth.js';
 import { init_status, info, report, errors } from './status.js';
 import { set_text, fmt } from './util.js';
 import { scenario_geometry } from './robots.js';
@@ -186,6 +187,37 @@ async function estop() {
   }
 }
 
+// ---- the token -------------------------------------------------------------------------
+
+// A change was refused with 401: say why and where the token is, and take it here.
+function show_token_prompt(body) {
+  const where = body && typeof body.token_file === 'string' ? body.token_file : 'testbed.token beside the server\'s database';
+  const why = token() ? 'The server refused the token this page has (it may have a new one).' : 'Changes (create, start, stop, notes) need the server\'s token.';
+  set_text($('token-prompt-text'),
+    `${why} It is in ${where}, and in the address testbed-server prints (…/#token=…). Paste it here, then try again:`);
+  $('token-prompt').hidden = false;
+  $('token-input').focus();
+}
+
+function save_token() {
+  const t = $('token-input').value.trim();
+  if (!t) { $('token-input').focus(); return; }
+  set_token(t);
+  $('token-input').value = '';
+  $('token-prompt').hidden = true;
+  info('token saved for this address: try again');
+}
+
+function init_token() {
+  take_token_from_location();
+  on_unauthorized(show_token_prompt);
+  $('token-save').addEventListener('click', save_token);
+  $('token-input').addEventListener('keydown', (ev) => {
+    if (ev.key === 'Enter') { ev.preventDefault(); save_token(); }
+  });
+  $('token-dismiss').addEventListener('click', () => { $('token-prompt').hidden = true; });
+}
+
 // ---- routing ----------------------------------------------------------------------------
 
 const views = {};
@@ -218,6 +250,7 @@ function route() {
 // ---- start ------------------------------------------------------------------------------
 
 function start() {
+  init_token();  // before routing: the address may carry #token=
   init_status($('status-line'));
   window.addEventListener('error', (ev) => report(ev.error || ev.message, 'script error'));
   window.addEventListener('unhandledrejection', (ev) => { ev.preventDefault(); report(ev.reason, 'unhandled'); });
@@ -244,11 +277,12 @@ function start() {
     const root = document.documentElement.style;
     const top = $('topbar').offsetHeight;
     const banner = $('estop-banner').hidden ? 0 : $('estop-banner').offsetHeight;
+    const prompt = $('token-prompt').hidden ? 0 : $('token-prompt').offsetHeight;
     root.setProperty('--header-h', `${top}px`);
-    root.setProperty('--chrome-h', `${top + banner + $('status-line').offsetHeight}px`);
+    root.setProperty('--chrome-h', `${top + banner + prompt + $('status-line').offsetHeight}px`);
   };
   const ro = new ResizeObserver(chrome);
-  for (const id of ['topbar', 'estop-banner', 'status-line']) ro.observe($(id));
+  for (const id of ['topbar', 'estop-banner', 'token-prompt', 'status-line']) ro.observe($(id));
   chrome();
 
   app.on('current', render_header);

@@ -3,7 +3,10 @@
 // Started by tests/browser/dashboard_test.cpp, which owns the server and the robot
 // daemons; this script only loads pages, clicks, and checks the server's API.
 //
-//   node dashboard.mjs --base http://127.0.0.1:PORT --case NAME --artifacts DIR
+//   node dashboard.mjs --base http://127.0.0.1:PORT --token TOKEN --case NAME --artifacts DIR
+//
+// The page gets the server's token as testbed-server hands it out (/#token=TOKEN) before
+// each case but `notoken`; the script's own API calls send it on changes.
 //
 // Exit 0 when the case passed; 1 with the reason on stderr otherwise. Waits are bounded
 // polls of a condition (hang guards), never timing assertions.
@@ -19,6 +22,7 @@ const { chromium } = require('playwright-core');
 const args = Object.fromEntries(
   process.argv.slice(2).reduce((acc, a, i, all) => (a.startsWith('--') ? [...acc, [a.slice(2), all[i + 1]]] : acc), []));
 const base = args.base;
+const token = args.token;
 const artifacts = args.artifacts;
 mkdirSync(artifacts, { recursive: true });
 
@@ -26,10 +30,12 @@ class Failure extends Error {}
 function check(cond, message) { if (!cond) throw new Failure(message); }
 function log(...m) { console.log('[browser]', ...m); }
 
-async function api(method, route, body) {
+async function api(method, route, body, { auth = true } = {}) {
+  const headers = { 'content-type': 'application/json' };
+  if (auth && method !== 'GET') headers.authorization = `Bearer ${token}`;
   const r = await fetch(base + route, {
     method, body: body === undefined ? undefined : (typeof body === 'string' ? body : JSON.stringify(body)),
-    headers: { 'content-type': 'application/json' } });
+    headers });
   const text = await r.text();
   let json = null;
   try { json = JSON.parse(text); } catch { /* not JSON */ }
@@ -168,6 +174,34 @@ const cases = {
     await page.screenshot({ path: path.join(artifacts, 'estop.png') });
   },
 
+  // Without a token the live view still works (reading is open); Create then asks for
+  // the token, says where it is, and creates once it is pasted.
+  async notoken(page) {
+    await page.goto(base + '/#/live');
+    check(await page.evaluate(() => localStorage.getItem('testbed.token')) === null, 'a token is already stored');
+    await until('the feed to connect', async () => (await page.textContent('#conn'))?.trim() === 'connected');
+    await until('four robots in the panel', async () => (await page.$$('#robots tr[data-robot]')).length === 4);
+    check(await page.$eval('#token-prompt', (el) => el.hidden), 'the token prompt shows before any change');
+    await page.goto(base + '/#/control');
+    await until('the scenario list', async () =>
+      (await page.$$eval('#scenario-picker option', (o) => o.map((x) => x.value))).includes('file:browser_short'));
+    await page.selectOption('#scenario-picker', 'file:browser_short');
+    await until('the form to be valid', async () => (await page.textContent('#form-error'))?.trim() === '');
+    await page.click('#create');
+    await until('the token prompt', async () => (await page.$('#token-prompt'))?.isVisible());
+    const text = (await page.textContent('#token-prompt-text')).trim();
+    check(/testbed\.token/.test(text), `the prompt does not say where the token is: '${text}'`);
+    await until('the refusal in the control view', async () => /token/i.test(await page.textContent('#action-msg')));
+    check((await api('GET', '/api/experiments')).json.total === 0, 'an experiment was created without the token');
+    await page.screenshot({ path: path.join(artifacts, 'token-prompt.png') });
+    await page.fill('#token-input', token);
+    await page.click('#token-save');
+    await until('the prompt to close', async () => !(await page.$('#token-prompt').then((el) => el.isVisible())));
+    check(await page.evaluate(() => localStorage.getItem('testbed.token')) === token, 'the token was not kept');
+    await page.click('#create');
+    await until('the experiment to be created', async () => (await api('GET', '/api/experiments')).json.total === 1);
+  },
+
   // A finished experiment appears in the history; its replay slider moves the robots; the
   // comparison overlay draws two curves; the CSV download is the store's CSV.
   async history(page) {
@@ -214,10 +248,22 @@ const problems = [];
 let failed = null;
 try {
   const page = await browser.newPage({ viewport: { width: 1366, height: 768 } });
-  page.on('console', (m) => { if (m.type() === 'error' || m.type() === 'warning') problems.push(`console ${m.type()}: ${m.text()}`); });
+  // Chromium logs the refused Create of the `notoken` case; nothing else may be refused.
+  const expected = name === 'notoken' ? /status of 401 \(Unauthorized\)/ : null;
+  page.on('console', (m) => {
+    if ((m.type() === 'error' || m.type() === 'warning') && !(expected && expected.test(m.text())))
+      problems.push(`console ${m.type()}: ${m.text()}`);
+  });
   page.on('pageerror', (e) => problems.push(`page error: ${e.message}`));
   page.on('requestfailed', (r) => problems.push(`request failed: ${r.url()} ${r.failure()?.errorText}`));
   try {
+    if (name !== 'notoken') {
+      // As a user opens the address testbed-server prints: the page keeps the token and
+      // takes it out of the address bar.
+      await page.goto(`${base}/#token=${token}`);
+      await until('the token to leave the address', async () => !page.url().includes('token='));
+      check(await page.evaluate(() => localStorage.getItem('testbed.token')) === token, 'the page did not keep the token');
+    }
     await cases[name](page);
   } catch (e) {
     failed = e;

@@ -2,7 +2,9 @@
 // simulated robot daemons on loopback, and headless Chromium driven by playwright-core
 // (tests/browser/dashboard.mjs) against the page it serves. Each test saves screenshots
 // under build/test-artifacts/browser/. The server's state is checked through its API,
-// by the script while it clicks and here afterwards.
+// by the script while it clicks and here afterwards. The page is opened with the
+// server's token in its address (#token=...), as testbed-server prints it, except in
+// the case that checks what the page does without it.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -46,8 +48,8 @@ class Dashboard : public ::testing::Test {
   // Runs one case of dashboard.mjs; its output is printed when it fails.
   void run_case(const std::string& name) {
     Process node({"/usr/bin/env", "node", source("tests/browser/dashboard.mjs"), "--base",
-                  "http://127.0.0.1:" + std::to_string(bed_.http_port()), "--case", name, "--artifacts",
-                  kArtifacts.string()},
+                  "http://127.0.0.1:" + std::to_string(bed_.http_port()), "--token", bed_.token(),
+                  "--case", name, "--artifacts", kArtifacts.string()},
                  bed_.dir(), "node_" + name);
     const int status = node.wait_exit(std::chrono::seconds(150));
     EXPECT_EQ(status, 0) << "dashboard.mjs --case " << name << " (exit " << status << ")\n"
@@ -77,6 +79,12 @@ TEST_F(Dashboard, EstopKeyBringsEveryRobotToRest) {
 }
 
 TEST_F(Dashboard, HistoryReplayAndComparison) { run_case("history"); }
+
+TEST_F(Dashboard, WithoutTheTokenTheLiveViewWorksAndCreateAsksForIt) {
+  run_case("notoken");
+  const auto list = bed_.get("/api/experiments").body;
+  ASSERT_EQ(list["total"], 1) << "created once, after the token was pasted";
+}
 
 }  // namespace
 }  // namespace testbed::it
