@@ -43,7 +43,14 @@ void hold_until(Drive& drive, std::int64_t deadline, std::int64_t period) {
 }  // namespace
 
 RobotDaemon::RobotDaemon(asio::io_context& io, DaemonConfig config, std::unique_ptr<Drive> drive)
-    : io_(io), cfg_(std::move(config)), drive_(std::move(drive)), socket_(io), timer_(io) {
+    : io_(io),
+      cfg_(std::move(config)),
+      drive_(std::move(drive)),
+      auth_(cfg_.key ? std::make_unique<protocol::DatagramAuth>(*cfg_.key, cfg_.replay)
+                     : std::make_unique<protocol::DatagramAuth>()),
+      socket_(io),
+      timer_(io) {
+  cfg_.key.reset();  // the signer and the verifier hold it
   socket_.open(cfg_.server.protocol());
   socket_.bind(udp::endpoint(cfg_.server.address().is_loopback() && cfg_.server.address().is_v4()
                                  ? asio::ip::address(asio::ip::address_v4::loopback())
@@ -65,7 +72,7 @@ void RobotDaemon::send(const M& msg) {
   h.sender = robot_id_.load();
   h.seq = ++seq_;
   h.send_time_ns = monotonic_ns();
-  const std::size_t n = protocol::encode(h, msg, buf);
+  const std::size_t n = auth_->seal(buf, protocol::encode(h, msg, buf), cfg_.wall_clock());
   boost::system::error_code ec;
   if (n) socket_.send_to(asio::buffer(buf.data(), n), cfg_.server, 0, ec);
 }
@@ -84,7 +91,7 @@ void RobotDaemon::stop() {
   log("stopped; datagrams in " + std::to_string(counters_.datagrams_in.load()) + ", rejected " +
       std::to_string(counters_.rejected.load()) + ", stale " +
       std::to_string(counters_.stale.load()) + ", duplicates " +
-      std::to_string(counters_.duplicates.load()));
+      std::to_string(counters_.duplicates.load()) + "; auth " + auth_text());
   asio::post(io_, [this] {
     boost::system::error_code ec;
     timer_.cancel();
@@ -142,11 +149,39 @@ void RobotDaemon::receive() {
                              });
 }
 
+std::string RobotDaemon::auth_text() const {
+  const protocol::AuthCounts c = auth_->counts();
+  std::string s = auth_->has_key() ? "(key)" : "(no key)";
+  for (std::size_t i = 0; i < protocol::kAuthResults; ++i)
+    s += std::string(" ") + protocol::to_string(static_cast<protocol::AuthResult>(i)) + " " +
+         std::to_string(c.n[i]);
+  return s;
+}
+
+bool RobotDaemon::authentic(std::size_t n, std::size_t& payload) {
+  const protocol::Verdict v = auth_->open({rx_.data(), n}, cfg_.wall_clock());
+  payload = v.payload_size;
+  if (v.ok()) return true;
+  if (v.result == protocol::AuthResult::kNoKey && !told_no_key_) {
+    told_no_key_ = true;
+    log("a signed datagram dropped: this daemon has no --key (every signed one is dropped and "
+        "counted as no_key)");
+  } else if (v.result == protocol::AuthResult::kUnsigned && !told_unsigned_) {
+    told_unsigned_ = true;
+    log("an unsigned datagram dropped: this daemon has a --key (every unsigned one is dropped and "
+        "counted as unsigned)");
+  }
+  return false;
+}
+
 void RobotDaemon::on_datagram(std::size_t n) {
   const std::int64_t now = monotonic_ns();
   ++counters_.datagrams_in;
+  // Authentication first: what fails never reaches anything else, whoever sent it.
+  std::size_t payload = 0;
+  if (!authentic(n, payload)) return;
   if (rx_from_ != cfg_.server) return ++counters_.rejected, void();
-  const protocol::Decoded d = protocol::decode({rx_.data(), n});
+  const protocol::Decoded d = protocol::decode({rx_.data(), payload});
   if (!d.ok() || d.header.sender != protocol::kServerId) return ++counters_.rejected, void();
   const std::uint32_t seq = d.header.seq;
   auto command = [&](Command c) {
@@ -230,7 +265,7 @@ void RobotDaemon::control_loop() {
     h.sender = robot_id_.load();
     h.seq = ++seq_;
     h.send_time_ns = monotonic_ns();
-    const std::size_t n = protocol::encode(h, msg, buf);
+    const std::size_t n = auth_->seal(buf, protocol::encode(h, msg, buf), cfg_.wall_clock());
     if (n == 0 || ::sendto(fd, buf.data(), n, MSG_DONTWAIT, server.data(), server.size()) < 0)
       ++counters_.reports_dropped;
   };

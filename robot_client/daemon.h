@@ -9,10 +9,13 @@
 #include <boost/asio/ip/udp.hpp>
 #include <array>
 #include <boost/asio/steady_timer.hpp>
+#include <functional>
 #include <memory>
+#include <optional>
 #include <string>
 #include <thread>
 
+#include "protocol/auth.h"
 #include "protocol/messages.h"
 #include "robot_client/clock_sync.h"
 #include "robot_client/drive.h"
@@ -29,6 +32,12 @@ struct DaemonConfig {
   protocol::PlantKind plant = protocol::PlantKind::kSim;
   AgentDefaults defaults;
   bool verbose = true;                           // one line per lifecycle event on stderr
+  // The lab key (--key): every datagram sent is signed, every one received verified; a
+  // datagram that fails is dropped and counted (DaemonCounters::auth) before anything
+  // else looks at it. None: sends unsigned and drops signed datagrams.
+  std::optional<protocol::AuthKey> key;
+  protocol::ReplayConfig replay = {};
+  std::function<std::int64_t()> wall_clock = protocol::wall_ns;  // [ns since 1970]
 };
 
 // The drive's fault state, handed from the control thread to the log.
@@ -53,6 +62,8 @@ class RobotDaemon {
   void stop();   // zero torque, joins the control thread, closes the socket
 
   const DaemonCounters& counters() const { return counters_; }
+  // Received datagrams by authentication result (counted before the address check).
+  protocol::AuthCounts auth_counts() const { return auth_->counts(); }
   bool welcomed() const { return robot_id_.load() != 0; }
 
  private:
@@ -61,6 +72,10 @@ class RobotDaemon {
   void arm_timer();
   void receive();
   void on_datagram(std::size_t n);
+  // Verifies the datagram of n bytes in rx_ (protocol::DatagramAuth::open), logging a key
+  // mismatch once; payload: its header and body.
+  bool authentic(std::size_t n, std::size_t& payload);
+  std::string auth_text() const;  // the auth counters, for the log
   template <class M>
   void send(const M& msg);
   void control_loop();
@@ -70,6 +85,7 @@ class RobotDaemon {
   boost::asio::io_context& io_;
   DaemonConfig cfg_;
   std::unique_ptr<Drive> drive_;
+  std::unique_ptr<protocol::DatagramAuth> auth_;  // seal() from both threads, open() network only
   boost::asio::ip::udp::socket socket_;
   boost::asio::steady_timer timer_;
   std::array<std::uint8_t, 2048> rx_{};
@@ -95,6 +111,7 @@ class RobotDaemon {
   int ticks_ = 0;
   std::uint8_t logged_mode_ = 0;
   unsigned logged_note_ = 0;
+  bool told_unsigned_ = false, told_no_key_ = false;
 
   std::thread control_;
 };

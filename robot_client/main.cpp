@@ -25,16 +25,20 @@ using namespace testbed;
 constexpr const char* kUsage =
     "usage: testbed-robot --name NAME --server HOST:PORT [--plant sim|hardware:serial:PATH[,baud=N]]\n"
     "                     [--robot agent1|agent2|FILE.json] [--control-rate HZ] [--report-rate HZ]\n"
+    "                     [--key FILE]\n"
     "       testbed-robot --fleet N --name-prefix P --server HOST:PORT [...]\n"
     "  Runs one robot daemon (or N simulated ones named P1..PN) against the command server.\n"
     "  --plant hardware:serial:PATH drives a motor board on the serial port PATH (default\n"
     "  115200 baud; docs/hardware.md) and needs --robot FILE.json with ticks_per_rev,\n"
     "  torque_per_count and max_torque.\n"
+    "  --key FILE: the lab key, as the server's (readable by its owner only): every UDP\n"
+    "  datagram is signed and verified (docs/protocol.md, Authentication).\n"
     "  Defaults: --plant sim --robot agent1 --control-rate 100 --report-rate 50.\n"
     "  Exit codes: 0 stopped by SIGINT/SIGTERM, 1 runtime failure, 2 bad usage.\n";
 
 struct Options {
   std::string name, prefix, server, plant = "sim", robot = "agent1";
+  std::string key;  // --key FILE; empty: none
   int control_rate = 100, report_rate = 50, fleet = 0;
   bool quiet = false;
 };
@@ -68,6 +72,7 @@ Options parse(int argc, char** argv) {
     else if (a == "--report-rate") o.report_rate = to_int(a, value(), 1, 1000);
     else if (a == "--fleet") o.fleet = to_int(a, value(), 1, 1000);
     else if (a == "--name-prefix") o.prefix = value();
+    else if (a == "--key") o.key = value();
     else if (a == "--quiet") o.quiet = true;
     else if (a == "-h" || a == "--help") throw UsageError("");
     else throw UsageError("unknown option '" + a + "'");
@@ -129,8 +134,10 @@ int main(int argc, char** argv) {
   asio::ip::udp::endpoint server;
   control::RobotParams params;
   std::optional<robot::SerialDriveConfig> serial;
+  std::optional<protocol::AuthKey> key;
   try {
     o = parse(argc, argv);
+    if (!o.key.empty()) key = protocol::load_key_file(o.key);
     server = resolve(io, o.server);
     const robot::RobotFile file = robot_file(o.robot);
     params = file.params;
@@ -155,6 +162,9 @@ int main(int argc, char** argv) {
   } catch (const sim::ScenarioError& e) {
     std::fprintf(stderr, "testbed-robot: %s\n", e.what());
     return 2;
+  } catch (const protocol::KeyFileError& e) {
+    std::fprintf(stderr, "testbed-robot: --key: %s\n", e.what());
+    return 2;
   }
 
   std::vector<std::string> names;
@@ -170,6 +180,7 @@ int main(int argc, char** argv) {
       cfg.server = server;
       cfg.defaults = {params, o.control_rate, o.report_rate};
       cfg.verbose = !o.quiet && o.fleet <= 8;
+      cfg.key = key;
       std::unique_ptr<robot::Drive> drive;
       if (serial) {
         cfg.plant = protocol::PlantKind::kHardware;
@@ -189,9 +200,9 @@ int main(int argc, char** argv) {
   }
   for (auto& d : daemons) d->start();
   if (!o.quiet)
-    std::fprintf(stderr, "testbed-robot: %zu robot%s (%s) -> %s\n", daemons.size(),
+    std::fprintf(stderr, "testbed-robot: %zu robot%s (%s) -> %s, %s\n", daemons.size(),
                  daemons.size() == 1 ? "" : "s", names.size() == 1 ? names[0].c_str() : (o.prefix + "1..").c_str(),
-                 o.server.c_str());
+                 o.server.c_str(), key ? "datagrams signed" : "datagrams unsigned (no --key)");
 
   asio::signal_set signals(io, SIGINT, SIGTERM);
   signals.async_wait([&](const boost::system::error_code&, int) {

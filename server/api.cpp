@@ -31,6 +31,7 @@ Handler with_id(F f) {
 void add_api_routes(Router& router, Hub& hub, boost::asio::io_context* io,
                     boost::asio::thread_pool* workers) {
   router.add("GET", "/api/robots", [&hub](const HttpRequest&) { return reply(hub.robots()); });
+  router.add("GET", "/api/udp", [&hub](const HttpRequest&) { return json_response(200, hub.udp_report()); });
   router.add_async("POST", "/api/experiments", [&hub, io, workers](HttpRequest req, HttpReply done) {
     if (req.body.empty()) return done(json_error(400, "the request body must be a scenario (JSON)"));
     if (!workers || !io) return done(reply(hub.create_experiment(req.body)));

@@ -37,7 +37,12 @@ Hub::Hub(asio::io_context& io, HubConfig config)
       udp_(io, cfg_.udp,
            [this](const udp::endpoint& from, std::span<const std::uint8_t> d, std::int64_t now) {
              on_datagram(from, d, now);
-           }),
+           },
+           [this] {
+             UdpAuthConfig a = std::move(cfg_.auth);  // the endpoint holds the key
+             a.verbose = a.verbose && cfg_.verbose;
+             return a;
+           }()),
       house_timer_(io),
       stream_timer_(io),
       next_id_(cfg_.first_experiment_id) {}
@@ -87,6 +92,18 @@ void Hub::event(const Experiment* e, const std::string& agent, const std::string
 }
 
 // ---------------------------------------------------------------- datagrams
+
+json Hub::udp_report() const {
+  const protocol::AuthCounts c = udp_.auth_counts();
+  json auth = json::object();
+  for (std::size_t i = 0; i < protocol::kAuthResults; ++i)
+    auth[protocol::to_string(static_cast<protocol::AuthResult>(i))] = c.n[i];
+  return {{"key", udp_.has_key()},
+          {"sent", udp_.sent()},
+          {"send_failures", udp_.send_failures()},
+          {"rejected_datagrams", rejected_},
+          {"auth", auth}};
+}
 
 void Hub::on_datagram(const udp::endpoint& from, std::span<const std::uint8_t> d, std::int64_t now) {
   const protocol::Decoded m = protocol::decode(d);

@@ -29,6 +29,7 @@ struct HubConfig {
   // is the one synchronous write, and it happens only while no experiment runs.
   db::Store* catalog = nullptr;
   int first_experiment_id = 1;         // without a store
+  UdpAuthConfig auth = {};             // the lab key (--key), or none: loopback only
 };
 
 // An API answer: an HTTP status and a JSON body.
@@ -47,6 +48,11 @@ class Hub {
   std::uint16_t udp_port() const { return udp_.port(); }
   // Datagrams dropped so far: undecodable (protocol::decode), or not HELLO from an unknown sender.
   std::uint64_t rejected_datagrams() const { return rejected_; }
+  // Datagrams received, by authentication result (protocol::AuthResult); those that were
+  // not ok never reached the hub. GET /api/udp.
+  protocol::AuthCounts auth_counts() const { return udp_.auth_counts(); }
+  // {"key": bool, "sent", "send_failures", "rejected_datagrams", "auth": {"ok", ...}}.
+  nlohmann::json udp_report() const;
 
   ApiReply robots() const;
   ApiReply create_experiment(const std::string& scenario_text, bool auto_start = false);

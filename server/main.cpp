@@ -34,7 +34,7 @@ constexpr const char* kUsage =
     "usage: testbed-server [--bind 127.0.0.1] [--udp-port 47800] [--http-port 8080]\n"
     "                      [--time-scale S] [--run SCENARIO.json] [--db FILE] [--ws-rate HZ]\n"
     "                      [--web DIR] [--scenarios DIR] [--token-file FILE]\n"
-    "                      [--allow-origin ORIGIN]... [--quiet]\n"
+    "                      [--allow-origin ORIGIN]... [--key FILE] [--quiet]\n"
     "  Port 0 picks a free port; the ports taken are printed on stdout, with the dashboard's\n"
     "  address and its token (http://127.0.0.1:PORT/#token=...).\n"
     "  --time-scale S runs experiments S times faster than wall time (simulated plants only).\n"
@@ -48,6 +48,9 @@ constexpr const char* kUsage =
     "  file must exist, readable by its owner only. Default: testbed.token beside --db (in\n"
     "  the working directory for :memory:), made with a new random token if missing.\n"
     "  --allow-origin ORIGIN: also let pages from ORIGIN (http://host:port) open /ws.\n"
+    "  --key FILE: the lab key (readable by its owner only, at least 32 bytes): every UDP\n"
+    "  datagram is signed and verified (docs/protocol.md, Authentication). Without it the\n"
+    "  server binds only loopback addresses.\n"
     "  Exit codes: 0 stopped by SIGINT/SIGTERM, 1 runtime failure, 2 bad usage.\n";
 
 struct Options {
@@ -61,6 +64,7 @@ struct Options {
   std::string scenarios = TESTBED_SCENARIO_DIR;
   std::string token_file;  // empty: default_token_path(db), created if missing
   std::vector<std::string> allowed_origins;
+  std::string key;  // --key FILE; empty: none
   bool quiet = false;
 };
 
@@ -107,6 +111,7 @@ Options parse(int argc, char** argv) {
     else if (a == "--scenarios") o.scenarios = value();
     else if (a == "--token-file") o.token_file = value();
     else if (a == "--allow-origin") o.allowed_origins.push_back(value());
+    else if (a == "--key") o.key = value();
     else if (a == "--quiet") o.quiet = true;
     else if (a == "-h" || a == "--help") throw UsageError("");
     else throw UsageError("unknown option '" + a + "'");
@@ -114,8 +119,8 @@ Options parse(int argc, char** argv) {
   boost::system::error_code ec;
   const auto addr = asio::ip::make_address(o.bind, ec);
   if (ec) throw UsageError("--bind: not an IP address: '" + o.bind + "'");
-  if (!addr.is_loopback())
-    throw UsageError("--bind " + o.bind + ": only loopback addresses are allowed in this version (no authentication yet)");
+  if (!addr.is_loopback() && o.key.empty())
+    throw UsageError("--bind " + o.bind + ": a non-loopback address needs --key FILE (UDP datagrams are authenticated only with a key)");
   return o;
 }
 
@@ -124,8 +129,10 @@ Options parse(int argc, char** argv) {
 int main(int argc, char** argv) {
   Options o;
   std::optional<sim::Scenario> run;
+  std::optional<protocol::AuthKey> key;
   try {
     o = parse(argc, argv);
+    if (!o.key.empty()) key = protocol::load_key_file(o.key);
     if (!o.run.empty()) run = sim::load_scenario_file(o.run);
   } catch (const UsageError& e) {
     if (*e.what()) std::fprintf(stderr, "testbed-server: %s\n", e.what());
@@ -133,6 +140,9 @@ int main(int argc, char** argv) {
     return *e.what() ? 2 : 0;
   } catch (const sim::ScenarioError& e) {
     std::fprintf(stderr, "%s\n", e.what());
+    return 2;
+  } catch (const protocol::KeyFileError& e) {
+    std::fprintf(stderr, "testbed-server: --key: %s\n", e.what());
     return 2;
   }
 
@@ -185,6 +195,8 @@ int main(int argc, char** argv) {
   hc.verbose = !o.quiet;
   hc.store = writer.get();
   hc.catalog = &*catalog;
+  hc.auth.key = std::move(key);
+  hc.auth.verbose = !o.quiet;
   std::optional<server::Hub> hub;
   server::Router router;
   std::shared_ptr<server::Telemetry> telemetry;  // the dashboard's feed, GET /ws
@@ -219,6 +231,10 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "testbed-server: cannot listen on %s: %s\n", o.bind.c_str(), e.what());
     return 1;
   }
+  if (!o.quiet)
+    std::fprintf(stderr, "testbed-server: UDP %s\n",
+                 o.key.empty() ? "unsigned (no --key: loopback only)"
+                               : ("signed and verified with the key of " + o.key).c_str());
   hub->start();
   telemetry->start();
   http->start();

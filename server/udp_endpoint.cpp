@@ -1,5 +1,7 @@
 #include "server/udp_endpoint.h"
 
+#include <cstdio>
+
 #include "protocol/clock.h"
 
 namespace testbed::server {
@@ -7,8 +9,13 @@ namespace testbed::server {
 namespace asio = boost::asio;
 using asio::ip::udp;
 
-UdpEndpoint::UdpEndpoint(asio::io_context& io, const udp::endpoint& bind, Handler h)
-    : socket_(io), handler_(std::move(h)) {
+UdpEndpoint::UdpEndpoint(asio::io_context& io, const udp::endpoint& bind, Handler h, UdpAuthConfig auth)
+    : socket_(io),
+      handler_(std::move(h)),
+      auth_(auth.key ? std::make_unique<protocol::DatagramAuth>(std::move(*auth.key), auth.replay)
+                     : std::make_unique<protocol::DatagramAuth>()),
+      wall_clock_(std::move(auth.wall_clock)),
+      verbose_(auth.verbose) {
   socket_.open(bind.protocol());
   socket_.bind(bind);  // throws system_error (e.g. address in use), reported by main
   socket_.non_blocking(true);
@@ -26,9 +33,32 @@ void UdpEndpoint::receive() {
   socket_.async_receive_from(asio::buffer(rx_), from_,
                              [this](const boost::system::error_code& ec, std::size_t n) {
                                if (ec == asio::error::operation_aborted || !socket_.is_open()) return;
-                               if (!ec) handler_(from_, {rx_.data(), n}, protocol::monotonic_ns());
+                               if (!ec) on_receive(n);
                                receive();
                              });
+}
+
+void UdpEndpoint::on_receive(std::size_t n) {
+  const std::int64_t now = protocol::monotonic_ns();
+  const protocol::Verdict v = auth_->open({rx_.data(), n}, wall_clock_());
+  if (v.ok()) return handler_(from_, {rx_.data(), v.payload_size}, now);
+  // A key mismatch between the server and a daemon looks like a daemon that never joins:
+  // say it once.
+  auto peer = [&] { return from_.address().to_string() + ":" + std::to_string(from_.port()); };
+  if (v.result == protocol::AuthResult::kNoKey && !told_no_key_ && verbose_) {
+    told_no_key_ = true;
+    std::fprintf(stderr,
+                 "testbed-server: a signed datagram from %s dropped: this server has no --key "
+                 "(every signed one is dropped and counted as no_key)\n",
+                 peer().c_str());
+  }
+  if (v.result == protocol::AuthResult::kUnsigned && !told_unsigned_ && verbose_) {
+    told_unsigned_ = true;
+    std::fprintf(stderr,
+                 "testbed-server: an unsigned datagram from %s dropped: this server has a --key "
+                 "and the sender none (every unsigned one is dropped and counted as unsigned)\n",
+                 peer().c_str());
+  }
 }
 
 std::uint32_t UdpEndpoint::send(const udp::endpoint& to, const protocol::Message& msg) {
@@ -37,7 +67,7 @@ std::uint32_t UdpEndpoint::send(const udp::endpoint& to, const protocol::Message
   h.sender = protocol::kServerId;
   h.seq = ++seq_;
   h.send_time_ns = protocol::monotonic_ns();
-  const std::size_t n = protocol::encode(h, msg, buf);
+  const std::size_t n = auth_->seal(buf, protocol::encode(h, msg, buf), wall_clock_());
   boost::system::error_code ec;
   if (n) socket_.send_to(asio::buffer(buf.data(), n), to, 0, ec);
   if (!n || ec) ++send_failures_;

@@ -1,8 +1,9 @@
 // Tests what robot_client/daemon.* does with datagrams a peer controls (docs/reliability.md,
 // "Limits"): a datagram from any address but the server's, one from the server's address
 // that does not decode (oversized, truncated, garbage), and one whose sender is not the
-// server are dropped and counted in counters().rejected; the daemon goes on (a WELCOME
-// sent after them is taken). The test plays the server on its own socket.
+// server are dropped and counted in counters().rejected (or, when the signed flag happens
+// to be set, in auth_counts() as no_key: this daemon has no key); the daemon goes on (a
+// WELCOME sent after them is taken). The test plays the server on its own socket.
 #include <gtest/gtest.h>
 
 #include <array>
@@ -100,12 +101,13 @@ TEST_F(DaemonDatagrams, BadDatagramsAreCountedAndTheDaemonGoesOn) {
   stranger_.send_to(asio::buffer(welcome), daemon);  // a valid WELCOME, from the wrong address
   const std::uint64_t sent = bad.size() + 1;
   run_until([&] { return daemon_->counters().datagrams_in.load() >= sent; });
-  EXPECT_EQ(daemon_->counters().rejected.load(), sent);
+  const std::uint64_t no_key = daemon_->auth_counts()[protocol::AuthResult::kNoKey];
+  EXPECT_EQ(daemon_->counters().rejected.load() + no_key, sent);
   EXPECT_FALSE(daemon_->welcomed());
 
   server_.send_to(asio::buffer(welcome), daemon);
   run_until([&] { return daemon_->welcomed(); });
-  EXPECT_EQ(daemon_->counters().rejected.load(), sent);
+  EXPECT_EQ(daemon_->counters().rejected.load() + no_key, sent);
 }
 
 }  // namespace

@@ -1,8 +1,10 @@
 // Tests what server/hub.* does with datagrams a peer controls (docs/reliability.md,
 // "Limits"): oversized, truncated, garbage, wrong version, a bad body, and valid datagrams
-// from a sender that never said HELLO are dropped and counted in rejected_datagrams(); the
-// hub goes on serving (a HELLO sent after them is welcomed, a PING answered). Past
+// from a sender that never said HELLO are dropped and counted in rejected_datagrams() (or,
+// when the signed flag happens to be set, in auth_counts() as no_key: this hub has no
+// key); the hub goes on serving (a HELLO sent after them is welcomed, a PING answered). Past
 // max_robots, a new name is refused with WELCOME "full" and a known one still gets in.
+// With a key, only signed, fresh, new datagrams reach the hub, and its replies are signed.
 #include <gtest/gtest.h>
 
 #include <array>
@@ -15,6 +17,7 @@
 #include <string>
 #include <vector>
 
+#include "protocol/auth.h"
 #include "protocol/clock.h"
 #include "protocol/messages.h"
 #include "server/hub.h"
@@ -67,6 +70,7 @@ class HubDatagrams : public ::testing::Test {
     std::array<std::uint8_t, 2048> rx{};
     udp::endpoint from;
     std::vector<protocol::Decoded> got;
+    std::vector<Bytes> raw;  // as received
   };
   Peer& peer() {
     peers_.push_back(std::make_unique<Peer>(io_));
@@ -79,6 +83,7 @@ class HubDatagrams : public ::testing::Test {
                                 [this, &p](boost::system::error_code ec, std::size_t n) {
                                   if (ec) return;
                                   p.got.push_back(protocol::decode({p.rx.data(), n}));
+                                  p.raw.emplace_back(p.rx.begin(), p.rx.begin() + static_cast<std::ptrdiff_t>(n));
                                   receive(p);
                                 });
   }
@@ -136,7 +141,8 @@ TEST_F(HubDatagrams, EveryKindOfBadDatagramIsCountedAndTheHubGoesOnServing) {
   send(p, encoded(hello("a1")));
   const protocol::Welcome w = welcome(p);
   EXPECT_EQ(w.status, protocol::WelcomeStatus::kOk);
-  EXPECT_EQ(hub_->rejected_datagrams(), bad.size());
+  EXPECT_EQ(hub_->rejected_datagrams() + hub_->auth_counts()[protocol::AuthResult::kNoKey],
+            bad.size());
   EXPECT_TRUE(p.got.size() == 1) << "the hub answered a bad datagram";
 
   send(p, encoded(protocol::Ping{8}, w.robot_id, 2));
@@ -174,6 +180,55 @@ TEST_F(HubDatagrams, PastMaxRobotsNewNamesAreRefusedAsFull) {
   send(a, encoded(hello("a1"), 0, 2));  // a known robot saying HELLO again still gets in
   EXPECT_EQ(welcome(a, 1).status, protocol::WelcomeStatus::kOk);
   EXPECT_EQ(hub_->robots().body.size(), 2u);
+}
+
+Bytes signed_with(const protocol::AuthKey& key, Bytes d, std::int64_t wall) {
+  const std::size_t n = d.size();
+  d.resize(protocol::kMaxDatagram);
+  d.resize(protocol::DatagramSigner(key).sign(d, n, wall));
+  return d;
+}
+
+TEST_F(HubDatagrams, WithAKeyOnlySignedFreshNewDatagramsReachTheHubAndItsRepliesAreSigned) {
+  const protocol::AuthKey key{Bytes(32, 0x5a)}, other{Bytes(32, 0xa5)};
+  const std::int64_t wall = 1'700'000'000'000'000'000;  // the hub's wall clock, fixed
+  hub_.emplace(io_, HubConfig{.udp = {asio::ip::make_address("127.0.0.1"), 0},
+                              .verbose = false,
+                              .auth = {.key = key, .wall_clock = [wall] { return wall; }, .verbose = false}});
+  hub_->start();
+  Peer& p = peer();
+  send(p, encoded(hello("a1")));                                          // unsigned
+  send(p, signed_with(other, encoded(hello("a1")), wall));                // another key
+  send(p, signed_with(key, encoded(hello("a1")), wall - 2'000'000'001));  // too old
+  const Bytes good = signed_with(key, encoded(hello("a1")), wall);
+  send(p, good);
+  run_until([&] { return p.raw.size() == 1; });
+  protocol::DatagramVerifier verifier(key);
+  protocol::Verdict v = verifier.verify(p.raw[0], wall);
+  ASSERT_EQ(v.result, protocol::AuthResult::kOk);
+  const protocol::Decoded w = protocol::decode(std::span(p.raw[0]).first(v.payload_size));
+  ASSERT_TRUE(std::holds_alternative<protocol::Welcome>(w.message));
+  const std::uint32_t id = std::get<protocol::Welcome>(w.message).robot_id;
+
+  send(p, good);  // the same bytes again: a replay, never a second WELCOME
+  send(p, signed_with(key, encoded(protocol::Ping{3}, id, 2), wall));
+  run_until([&] { return p.raw.size() == 2; });  // in order on loopback: the replay went first
+  v = verifier.verify(p.raw[1], wall);
+  ASSERT_EQ(v.result, protocol::AuthResult::kOk);
+  EXPECT_TRUE(std::holds_alternative<protocol::Pong>(
+      protocol::decode(std::span(p.raw[1]).first(v.payload_size)).message));
+
+  const protocol::AuthCounts c = hub_->auth_counts();
+  EXPECT_EQ(c[protocol::AuthResult::kOk], 2u);
+  EXPECT_EQ(c[protocol::AuthResult::kUnsigned], 1u);
+  EXPECT_EQ(c[protocol::AuthResult::kBadTag], 1u);
+  EXPECT_EQ(c[protocol::AuthResult::kStale], 1u);
+  EXPECT_EQ(c[protocol::AuthResult::kReplayed], 1u);
+  EXPECT_EQ(hub_->rejected_datagrams(), 0u);
+  const nlohmann::json report = hub_->udp_report();
+  EXPECT_EQ(report["key"], true);
+  EXPECT_EQ(report["auth"]["replayed"], 1);
+  EXPECT_EQ(hub_->robots().body.size(), 1u);
 }
 
 }  // namespace
