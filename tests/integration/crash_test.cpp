@@ -6,7 +6,6 @@
 // 0.5 s, records it, applies the formation policy (both of them), and takes the daemon
 // back when it restarts. (store_crash_test.cpp checks the store side at time scale 2.)
 #include <gtest/gtest.h>
-#include <sqlite3.h>
 
 #include <boost/asio/io_context.hpp>
 #include <boost/asio/ip/udp.hpp>
@@ -16,6 +15,7 @@
 #include "db/store.h"
 #include "protocol/messages.h"
 #include "tests/integration/faults.h"
+#include "tests/integration/store_checks.h"
 
 namespace testbed::it {
 namespace {
@@ -24,19 +24,6 @@ using namespace std::chrono_literals;
 namespace asio = boost::asio;
 
 constexpr double kScale = 10;
-
-std::string integrity(const std::string& path) {
-  sqlite3* db = nullptr;
-  sqlite3_open_v2(path.c_str(), &db, SQLITE_OPEN_READONLY, nullptr);
-  sqlite3_stmt* st = nullptr;
-  sqlite3_prepare_v2(db, "PRAGMA integrity_check", -1, &st, nullptr);
-  std::string out = sqlite3_step(st) == SQLITE_ROW
-                        ? reinterpret_cast<const char*>(sqlite3_column_text(st, 0))
-                        : "?";
-  sqlite3_finalize(st);
-  sqlite3_close(db);
-  return out;
-}
 
 // What the daemons send to a dead server's port, for `seconds` of wall time: per robot id
 // the experiment time from which every STATE reported its robot stopped and at rest.
@@ -101,17 +88,8 @@ TEST(ServerKill, DaemonsStopTheirRobotsAndTheStoreKeepsTheAbortedRecord) {
   // A new server on the same store and port: intact, aborted, the samples kept.
   const std::string path = (tb.dir() / "testbed.db").string();
   tb.start_server({"--time-scale", std::to_string(kScale)}, tb.udp_port());
-  EXPECT_NE(tb.server().err().find("1 left unfinished by a previous server marked aborted"),
-            std::string::npos)
-      << tb.server().err();
-  EXPECT_EQ(integrity(path), "ok");
+  expect_aborted_record(tb, path);
   db::Store store = db::Store::open(path, db::Store::Mode::kReadOnly);
-  const auto e = store.experiment(1);
-  ASSERT_TRUE(e);
-  EXPECT_EQ(e->status, "aborted");
-  bool aborted_event = false;
-  for (const auto& ev : store.events(1)) aborted_event |= ev.kind == "aborted";
-  EXPECT_TRUE(aborted_event);
   for (const auto& r : robots) {
     const std::string name = r["name"];
     double t_last = -1;
@@ -254,14 +232,8 @@ TEST(DaemonKill, StopPolicyHoldsTheFollowerAndTakesTheDaemonBack) {
   std::printf("a1 restarted %.3f m from where it was last seen\n", jump);
   EXPECT_LT(jump, 0.05);
   // a1 and a3 converge again; a3 resumed on its own when a1's states came back.
-  double t_back = -1;
-  ASSERT_TRUE(eventually(
-      [&] {
-        if (!converged(tb, 0.02)) return false;
-        t_back = experiment_t(tb);
-        return true;
-      },
-      10s, 10ms));
+  const double t_back = converged_at(tb, 0.02, 10s);
+  ASSERT_GE(t_back, 0) << "the formation did not converge again";
   std::printf("formation |e| < 0.02 m %.2f s after a1 restarted\n", t_back - k.t_restart);
   EXPECT_LE(t_back - k.t_restart, 20.0);
 

@@ -145,4 +145,18 @@ inline bool converged(Testbed& tb, double bound, int experiment = 1) {
   return true;
 }
 
+// The experiment time at which every agent first has |e| < `bound` (polled), or -1 if
+// not within `timeout`.
+inline double converged_at(Testbed& tb, double bound, std::chrono::milliseconds timeout) {
+  double t = -1;
+  eventually(
+      [&] {
+        if (!converged(tb, bound)) return false;
+        t = experiment_t(tb);
+        return true;
+      },
+      timeout, std::chrono::milliseconds(10));
+  return t;
+}
+
 }  // namespace testbed::it

@@ -206,14 +206,8 @@ TEST(ImpairedLink, OutageStopsEveryRobotUntilTheStreamReturnsThenTheFormationCon
 
   // The formation converges again: |e| < 0.02 m in every agent's latest state.
   ASSERT_TRUE(eventually([&] { return experiment_t(tb) > t0 + outage + 0.5; }, 10s));
-  double t_back = -1;
-  ASSERT_TRUE(eventually(
-      [&] {
-        if (!converged(tb, 0.02)) return false;
-        t_back = experiment_t(tb);
-        return true;
-      },
-      10s, 10ms));
+  const double t_back = converged_at(tb, 0.02, 10s);
+  ASSERT_GE(t_back, 0) << "the formation did not converge again";
   std::printf("  formation |e| < 0.02 m %.2f s after the outage ended\n", t_back - (t0 + outage));
   EXPECT_LE(t_back - (t0 + outage), 20.0);
 

@@ -1,27 +1,15 @@
 // The store survives a killed server (issue 4): kill -9 mid-experiment, restart, and
 // the record is intact up to about the last 100 ms, with the experiment aborted.
 #include <gtest/gtest.h>
-#include <sqlite3.h>
-
 #include "db/store.h"
 #include "tests/integration/harness.h"
+#include "tests/integration/store_checks.h"
 
 namespace testbed::it {
 namespace {
 
 using nlohmann::json;
 using namespace std::chrono_literals;
-
-std::string integrity(const std::string& path) {
-  sqlite3* db = nullptr;
-  sqlite3_open_v2(path.c_str(), &db, SQLITE_OPEN_READONLY, nullptr);
-  sqlite3_stmt* st = nullptr;
-  sqlite3_prepare_v2(db, "PRAGMA integrity_check", -1, &st, nullptr);
-  std::string out = sqlite3_step(st) == SQLITE_ROW ? reinterpret_cast<const char*>(sqlite3_column_text(st, 0)) : "?";
-  sqlite3_finalize(st);
-  sqlite3_close(db);
-  return out;
-}
 
 TEST(StoreCrash, KilledServerLeavesAnIntactAbortedRecord) {
   Testbed tb("store_crash");
@@ -41,16 +29,8 @@ TEST(StoreCrash, KilledServerLeavesAnIntactAbortedRecord) {
 
   const std::string path = (tb.dir() / "testbed.db").string();
   tb.start_server({"--time-scale", "2"}, tb.udp_port());  // the same store and port
-  EXPECT_NE(tb.server().err().find("1 left unfinished by a previous server marked aborted"), std::string::npos)
-      << tb.server().err();
-  EXPECT_EQ(integrity(path), "ok");
+  expect_aborted_record(tb, path);
   db::Store store = db::Store::open(path, db::Store::Mode::kReadOnly);
-  const auto e = store.experiment(1);
-  ASSERT_TRUE(e);
-  EXPECT_EQ(e->status, "aborted");
-  bool aborted_event = false;
-  for (const auto& ev : store.events(1)) aborted_event |= ev.kind == "aborted";
-  EXPECT_TRUE(aborted_event);
   for (const auto& r : robots) {
     const std::string name = r["name"];
     const double t_seen = r["state"]["t"];

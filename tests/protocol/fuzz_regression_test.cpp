@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "protocol/messages.h"
+#include "tests/fuzz/corpus_files.h"
 #include "tests/fuzz/protocol_checks.h"
 
 namespace testbed::protocol {
@@ -22,12 +23,7 @@ namespace {
 namespace fs = std::filesystem;
 
 std::vector<fs::path> files_in(const std::string& folder) {
-  std::vector<fs::path> files;
-  for (const auto& e : fs::directory_iterator(std::string(TESTBED_SOURCE_DIR) + "/" + folder))
-    if (e.is_regular_file() && e.path().filename().string().front() != '.')
-      files.push_back(e.path());
-  std::sort(files.begin(), files.end());
-  return files;
+  return fuzz::files_in(folder, TESTBED_SOURCE_DIR);
 }
 
 std::vector<std::uint8_t> bytes_of(const fs::path& p) {

@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "sim/scenario.h"
+#include "tests/fuzz/corpus_files.h"
 #include "tests/fuzz/scenario_checks.h"
 
 namespace testbed::sim {
@@ -21,12 +22,7 @@ namespace {
 namespace fs = std::filesystem;
 
 std::vector<fs::path> files_in(const std::string& folder) {
-  std::vector<fs::path> files;
-  for (const auto& e : fs::directory_iterator(std::string(TESTBED_SOURCE_DIR) + "/" + folder))
-    if (e.is_regular_file() && e.path().filename().string().front() != '.')
-      files.push_back(e.path());
-  std::sort(files.begin(), files.end());
-  return files;
+  return fuzz::files_in(folder, TESTBED_SOURCE_DIR);
 }
 
 std::string text_of(const fs::path& p) {
