@@ -197,3 +197,26 @@ start_fleet() {
       >"$3/robots.out" 2>"$3/robots.log" &
   ROBOTS_PID=$!
 }
+
+# ---------------------------------------------------------------- scenarios
+
+# grid_scenario NAME N PREFIX DURATION [AGENT_EXTRA]: a scenario of N agents PREFIX1..PREFIXN
+# on a 10-column grid 0.3 m apart around the circle's start, heading 0, all following the
+# circle reference itself; CONTROL_RATE, LOG_RATE and STREAM_RATE [Hz] from the caller.
+# AGENT_EXTRA (JSON members, e.g. '"ly_comp": "none"') is added to every agent.
+grid_scenario() {
+  awk -v name="$1" -v n="$2" -v p="$3" -v d="$4" -v extra="${5:+, $5}" \
+      -v c="$CONTROL_RATE" -v l="$LOG_RATE" -v s="$STREAM_RATE" 'BEGIN {
+    printf "{\n  \"name\": \"%s\",\n  \"duration\": %d.0,\n", name, d
+    printf "  \"control_rate\": %d,\n  \"log_rate\": %d,\n  \"stream_rate\": %d,\n", c, l, s
+    printf "  \"gains\": {\"Ke\": 1.5, \"Kz\": 10.0, \"L\": 0.05},\n"
+    printf "  \"reference\": {\"type\": \"circle\", \"speed\": 0.5, \"turn_rate\": 0.1, \"start\": [0, 0, 0]},\n"
+    printf "  \"agents\": [\n"
+    for (i = 1; i <= n; ++i) {
+      x = -1.5 + 0.3 * ((i - 1) % 10); y = -1.5 + 0.3 * int((i - 1) / 10)
+      printf "    {\"id\": \"%s%d\", \"robot\": \"agent%d\", \"leader\": \"reference\", \"start\": [%.2f, %.2f, 0]%s}%s\n",
+             p, i, 1 + (i - 1) % 2, x, y, extra, (i < n ? "," : "")
+    }
+    printf "  ]\n}\n"
+  }'
+}

@@ -58,23 +58,9 @@ snapshot() {
 
 # ---------------------------------------------------------------- the scenario
 
-# N agents P1..PN on a 10-column grid 0.3 m apart around the circle's start, heading 0,
-# all following the circle reference itself (pure tracking, no compensation).
-write_scenario() {
-  awk -v n="$1" -v c="$CONTROL_RATE" -v l="$LOG_RATE" -v s="$STREAM_RATE" 'BEGIN {
-    printf "{\n  \"name\": \"roundtrip-%d\",\n  \"duration\": 120.0,\n", n
-    printf "  \"control_rate\": %d,\n  \"log_rate\": %d,\n  \"stream_rate\": %d,\n", c, l, s
-    printf "  \"gains\": {\"Ke\": 1.5, \"Kz\": 10.0, \"L\": 0.05},\n"
-    printf "  \"reference\": {\"type\": \"circle\", \"speed\": 0.5, \"turn_rate\": 0.1, \"start\": [0, 0, 0]},\n"
-    printf "  \"agents\": [\n"
-    for (i = 1; i <= n; ++i) {
-      x = -1.5 + 0.3 * ((i - 1) % 10); y = -1.5 + 0.3 * int((i - 1) / 10)
-      printf "    {\"id\": \"P%d\", \"robot\": \"agent%d\", \"leader\": \"reference\", \"start\": [%.2f, %.2f, 0], \"ly_comp\": \"none\"}%s\n",
-             i, 1 + (i - 1) % 2, x, y, (i < n ? "," : "")
-    }
-    printf "  ]\n}\n"
-  }'
-}
+# N agents P1..PN on a grid, all following the circle reference itself (pure tracking, no
+# compensation).
+write_scenario() { grid_scenario "roundtrip-$1" "$1" P 120 '"ly_comp": "none"'; }
 
 # ---------------------------------------------------------------- one fleet
 
