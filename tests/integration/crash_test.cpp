@@ -92,12 +92,7 @@ TEST(ServerKill, DaemonsStopTheirRobotsAndTheStoreKeepsTheAbortedRecord) {
   db::Store store = db::Store::open(path, db::Store::Mode::kReadOnly);
   for (const auto& r : robots) {
     const std::string name = r["name"];
-    double t_last = -1;
-    db::SampleFilter f;
-    f.agent = name;
-    db::SampleCursor c = store.samples(1, f);
-    db::SampleRecord s;
-    while (c.next(s)) t_last = s.t;
+    const double t_last = newest_sample_t(store, name);
     const double lost_ms = (t_kill - t_last) / kScale * 1e3;
     std::printf("  %s: newest stored sample %.0f ms (wall) before the kill\n", name.c_str(),
                 lost_ms);
@@ -124,6 +119,15 @@ struct KillFigures {
   double lost_event_wall_s = -1;  // from the kill to the event, in the store [s of wall time]
   double t_kill = 0, t_restart = 0;
 };
+
+// The server at kScale running `scenario`, the pentagon's four daemons (into `d`), and
+// the formation converged (|e| < 0.01 m) after t = 20 s; false if not within the guard.
+bool start_converged_pentagon(Testbed& tb, const json& scenario, std::vector<Process*>& d) {
+  tb.start_server(
+      {"--time-scale", std::to_string(kScale), "--run", tb.write_scenario("p.json", scenario)});
+  for (const auto& a : kPentagon) d.push_back(&tb.start_daemon(a));
+  return eventually([&] { return experiment_t(tb) > 20 && converged(tb, 0.01); }, 60s, 20ms);
+}
 
 KillFigures kill_leader(Testbed& tb, std::vector<Process*>& d) {
   KillFigures k;
@@ -175,12 +179,8 @@ void print_and_check_lost(const KillFigures& k) {
 
 TEST(DaemonKill, StopPolicyHoldsTheFollowerAndTakesTheDaemonBack) {
   Testbed tb("crash_daemon_stop");
-  tb.start_server({"--time-scale", std::to_string(kScale), "--run",
-                   tb.write_scenario("p.json", pentagon(120))});
   std::vector<Process*> d;
-  for (const auto& a : kPentagon) d.push_back(&tb.start_daemon(a));
-  ASSERT_TRUE(eventually([&] { return experiment_t(tb) > 20 && converged(tb, 0.01); }, 60s, 20ms))
-      << tb.server().err();
+  ASSERT_TRUE(start_converged_pentagon(tb, pentagon(120), d)) << tb.server().err();
   KillFigures k = kill_leader(tb, d);
   print_and_check_lost(k);
 
@@ -255,12 +255,8 @@ TEST(DaemonKill, ReferencePolicySwitchesTheFollowerToTheReferenceAndBack) {
   Testbed tb("crash_daemon_reference");
   json sc = pentagon(150);
   sc["leader_loss"] = "reference";
-  tb.start_server(
-      {"--time-scale", std::to_string(kScale), "--run", tb.write_scenario("p.json", sc)});
   std::vector<Process*> d;
-  for (const auto& a : kPentagon) d.push_back(&tb.start_daemon(a));
-  ASSERT_TRUE(eventually([&] { return experiment_t(tb) > 20 && converged(tb, 0.01); }, 60s, 20ms))
-      << tb.server().err();
+  ASSERT_TRUE(start_converged_pentagon(tb, sc, d)) << tb.server().err();
   KillFigures k = kill_leader(tb, d);
   print_and_check_lost(k);
 

@@ -42,4 +42,15 @@ inline void expect_aborted_record(Testbed& tb, const std::string& path) {
   EXPECT_TRUE(aborted_event);
 }
 
+// The experiment time of the newest stored sample of `agent` in experiment 1, or -1.
+inline double newest_sample_t(const db::Store& store, const std::string& agent) {
+  double t_last = -1;
+  db::SampleFilter f;
+  f.agent = agent;
+  db::SampleCursor c = store.samples(1, f);
+  db::SampleRecord s;
+  while (c.next(s)) t_last = s.t;
+  return t_last;
+}
+
 }  // namespace testbed::it

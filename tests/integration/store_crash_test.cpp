@@ -34,12 +34,7 @@ TEST(StoreCrash, KilledServerLeavesAnIntactAbortedRecord) {
   for (const auto& r : robots) {
     const std::string name = r["name"];
     const double t_seen = r["state"]["t"];
-    double t_last = -1;
-    db::SampleFilter f;
-    f.agent = name;
-    db::SampleCursor c = store.samples(1, f);
-    db::SampleRecord s;
-    while (c.next(s)) t_last = s.t;
+    const double t_last = newest_sample_t(store, name);
     // Written: everything but what arrived in about the last 100 ms of wall time
     // (two flush intervals of 50 ms), i.e. 0.2 s of experiment time at scale 2.
     EXPECT_GE(t_last, t_seen - 0.1 * scale - 0.02) << name;
