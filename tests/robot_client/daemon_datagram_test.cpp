@@ -20,6 +20,7 @@
 #include "robot_client/daemon.h"
 #include "robot_client/drive.h"
 #include "robot_client/sim_drive.h"
+#include "tests/protocol/datagram_util.h"
 
 namespace testbed::robot {
 namespace {
@@ -32,13 +33,7 @@ constexpr auto kHangGuard = 10s;  // only there so a broken daemon cannot hang c
 using Bytes = std::vector<std::uint8_t>;
 
 Bytes encoded(const protocol::Message& m, std::uint32_t sender, std::uint32_t seq) {
-  std::array<std::uint8_t, protocol::kMaxDatagram> buf{};
-  protocol::Header h;
-  h.sender = sender;
-  h.seq = seq;
-  h.send_time_ns = protocol::monotonic_ns();
-  const std::size_t n = protocol::encode(h, m, buf);
-  return Bytes(buf.begin(), buf.begin() + static_cast<std::ptrdiff_t>(n));
+  return protocol::datagram_of(m, sender, seq);
 }
 
 class DaemonDatagrams : public ::testing::Test {

@@ -21,6 +21,7 @@
 #include "protocol/clock.h"
 #include "protocol/messages.h"
 #include "server/hub.h"
+#include "tests/protocol/datagram_util.h"
 
 namespace testbed::server {
 namespace {
@@ -33,13 +34,7 @@ constexpr auto kHangGuard = 10s;  // only there so a broken hub cannot hang ctes
 using Bytes = std::vector<std::uint8_t>;
 
 Bytes encoded(const protocol::Message& m, std::uint32_t sender = 0, std::uint32_t seq = 1) {
-  std::array<std::uint8_t, protocol::kMaxDatagram> buf{};
-  protocol::Header h;
-  h.sender = sender;
-  h.seq = seq;
-  h.send_time_ns = protocol::monotonic_ns();
-  const std::size_t n = protocol::encode(h, m, buf);
-  return Bytes(buf.begin(), buf.begin() + static_cast<std::ptrdiff_t>(n));
+  return protocol::datagram_of(m, sender, seq);
 }
 
 protocol::Hello hello(const std::string& name) {
