@@ -11,6 +11,14 @@ option(TESTBED_WERROR "Treat warnings as errors" OFF)
 option(TESTBED_BUILD_TESTS "Build the GoogleTest suites" ON)
 option(TESTBED_BUILD_BENCH "Build the benchmarks in bench/" ON)
 set(TESTBED_SANITIZE "" CACHE STRING "Sanitizers to build with, e.g. address;undefined")
+# Development: TESTBED_CCACHE=1 in the environment compiles through ccache when it is there
+# (CI measures a fresh build and does not set it).
+if(DEFINED ENV{TESTBED_CCACHE} AND NOT CMAKE_CXX_COMPILER_LAUNCHER)
+  find_program(TESTBED_CCACHE_PROGRAM ccache)
+  if(TESTBED_CCACHE_PROGRAM)
+    set(CMAKE_CXX_COMPILER_LAUNCHER ${TESTBED_CCACHE_PROGRAM})
+  endif()
+endif()
 option(TESTBED_FUZZ "Build the libFuzzer targets of tests/fuzz (clang only; preset fuzz)" OFF)
 
 add_compile_options(-Wall -Wextra)
@@ -35,12 +43,12 @@ execute_process(COMMAND git rev-parse --short=12 HEAD WORKING_DIRECTORY ${PROJEC
 if(NOT TESTBED_GIT_COMMIT)
   set(TESTBED_GIT_COMMIT "unknown")
 endif()
-add_compile_definitions(TESTBED_VERSION="${PROJECT_VERSION}" TESTBED_GIT_COMMIT="${TESTBED_GIT_COMMIT}")
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(nlohmann_json 3.10 REQUIRED)
 
 # Modules, lowest first. control/ links Eigen only: it may not see IO, JSON or clocks.
+add_subdirectory(common)
 add_subdirectory(control)
 add_subdirectory(sim)
 foreach(module protocol server robot_client db)

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdio>
 
+#include "common/build_info.h"
 #include "control/controller.h"
 #include "protocol/clock.h"
 #include "protocol/robot_params.h"
@@ -461,8 +462,8 @@ ApiReply Hub::create_experiment(sim::Scenario sc, bool auto_start, const std::st
   rec.kind = "live";
   rec.status = "created";
   rec.scenario = text.empty() ? sc.source_json.dump(2) : text;
-  rec.software_version = TESTBED_VERSION;
-  rec.git_commit = TESTBED_GIT_COMMIT;
+  rec.software_version = kSoftwareVersion;
+  rec.git_commit = kGitCommit;
   rec.created = unix_now();
   rec.duration = sc.duration;
   rec.time_scale = cfg_.time_scale;

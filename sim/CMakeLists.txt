@@ -10,7 +10,7 @@ target_link_libraries(sim PUBLIC control nlohmann_json::nlohmann_json)
 
 # Recording offline runs in the store (testbed-sim --db) sits beside the simulator, not in it.
 add_library(sim_recorder sim_recorder.cpp)
-target_link_libraries(sim_recorder PUBLIC sim db)
+target_link_libraries(sim_recorder PUBLIC sim db build_info)
 
 add_executable(testbed-sim testbed_sim_main.cpp)
 target_link_libraries(testbed-sim PRIVATE sim sim_recorder)

@@ -2,6 +2,8 @@
 
 #include <chrono>
 
+#include "common/build_info.h"
+
 namespace testbed::sim {
 namespace {
 
@@ -23,8 +25,8 @@ SimRecorder::SimRecorder(const std::string& db_path, const Scenario& sc, const s
   e.kind = "offline";
   e.status = "running";
   e.scenario = text;
-  e.software_version = TESTBED_VERSION;
-  e.git_commit = TESTBED_GIT_COMMIT;
+  e.software_version = kSoftwareVersion;
+  e.git_commit = kGitCommit;
   e.created = e.started = unix_now();
   e.duration = sc.duration;
   {
