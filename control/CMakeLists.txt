@@ -8,6 +8,7 @@ add_library(control
   trajectory.cpp
   waypoint_trajectory.cpp
   odometry.cpp
-  diagnostics.cpp)
+  diagnostics.cpp
+  motion_limits.cpp)
 target_include_directories(control PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(control PUBLIC Eigen3::Eigen)

@@ -27,6 +27,10 @@ void RobotParams::validate() const {
   require(std::isfinite(r) && r > 0, "r", "> 0", r);
   if (max_torque)
     require(std::isfinite(*max_torque) && *max_torque > 0, "max_torque", "> 0", *max_torque);
+  require(std::isfinite(max_speed) && max_speed > 0, "max_speed", "> 0", max_speed);
+  require(std::isfinite(max_accel) && max_accel > 0, "max_accel", "> 0", max_accel);
+  require(std::isfinite(max_omega) && max_omega > 0, "max_omega", "> 0", max_omega);
+  require(std::isfinite(max_alpha) && max_alpha > 0, "max_alpha", "> 0", max_alpha);
 }
 
 RobotParams agent1_params() {

@@ -52,6 +52,8 @@ enum class Mode : std::uint8_t {
   kEstopped = 5,  // ESTOP: zero torque until the next ASSIGN
   kFault = 6,     // the drive reports a fault (hardware): zero torque; the mode it had
                   // comes back when the drive does (docs/hardware.md)
+  kRejoining = 7, // back from holding, a timeout stop or a stall of its process, far from
+                  // its slot: following within the robot's motion limits until it is near
 };
 const char* to_string(Mode m);
 
@@ -77,9 +79,12 @@ struct Header {
 struct WireRobotParams {
   double m = 0, J = 0, eta = 0, gamma = 0, l = 0, r = 0;  // as control::RobotParams
   double max_torque = 0;                                   // [N m]; 0 = no limit
+  double max_speed = 0, max_accel = 0;                     // [m/s], [m/s²]
+  double max_omega = 0, max_alpha = 0;                     // [rad/s], [rad/s²]
   template <class Ar>
   void fields(Ar& ar) {
-    ar(m), ar(J), ar(eta), ar(gamma), ar(l), ar(r), ar(max_torque);
+    ar(m), ar(J), ar(eta), ar(gamma), ar(l), ar(r), ar(max_torque), ar(max_speed), ar(max_accel),
+        ar(max_omega), ar(max_alpha);
   }
 };
 

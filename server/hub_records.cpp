@@ -21,9 +21,7 @@ void Hub::record_agents(const Experiment& e) {
     r.daemon = l ? l->name : "";
     r.plant = hardware ? "hardware" : "sim";
     r.robot = hardware ? l->name : a.robot;
-    r.params = json{{"m", p.m}, {"J", p.J}, {"eta", p.eta}, {"gamma", p.gamma}, {"l", p.l}, {"r", p.r},
-                    {"max_torque", p.max_torque ? json(*p.max_torque) : json()}}
-                   .dump();
+    r.params = sim::robot_params_json(p).dump();
     r.leader = a.leader;
     r.lx_off = a.follower.lx_off;
     r.ly_off = a.follower.ly_off;

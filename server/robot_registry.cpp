@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "protocol/robot_params.h"
+#include "sim/scenario.h"
 
 namespace testbed::server {
 
@@ -154,9 +155,7 @@ nlohmann::json to_json(const RobotLink& l, std::int64_t now_ns) {
       {"states", l.states},
       {"input_roundtrip_us", {{"p50", l.latency.percentile_us(50)}, {"p99", l.latency.percentile_us(99)},
                               {"count", l.latency.count()}}},
-      {"params", {{"m", l.params.m}, {"J", l.params.J}, {"eta", l.params.eta}, {"gamma", l.params.gamma},
-                  {"l", l.params.l}, {"r", l.params.r},
-                  {"max_torque", l.params.max_torque ? nlohmann::json(*l.params.max_torque) : nlohmann::json()}}},
+      {"params", sim::robot_params_json(l.params)},
       {"state", nullptr}};
   if (l.state) {
     const protocol::State& s = *l.state;

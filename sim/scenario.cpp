@@ -217,7 +217,8 @@ control::Gains parse_gains(const Reader& r, control::Gains g) {
 }
 
 control::RobotParams parse_robot(const Reader& r) {
-  r.expect_object({"m", "J", "eta", "gamma", "l", "r", "max_torque"});
+  r.expect_object({"m", "J", "eta", "gamma", "l", "r", "max_torque", "max_speed", "max_accel",
+                   "max_omega", "max_alpha"});
   control::RobotParams p;
   p.m = r.at("m").number();
   p.J = r.at("J").number();
@@ -226,6 +227,10 @@ control::RobotParams parse_robot(const Reader& r) {
   p.l = r.at("l").number();
   p.r = r.at("r").number();
   if (auto v = r.get("max_torque")) p.max_torque = v->number();
+  if (auto v = r.get("max_speed")) p.max_speed = v->number();
+  if (auto v = r.get("max_accel")) p.max_accel = v->number();
+  if (auto v = r.get("max_omega")) p.max_omega = v->number();
+  if (auto v = r.get("max_alpha")) p.max_alpha = v->number();
   r.validated([&] { p.validate(); });
   return p;
 }
@@ -537,6 +542,20 @@ Scenario load_scenario_file(const std::string& path) {
 
 control::RobotParams parse_robot_params(const json& j, const std::string& source) {
   return parse_robot(Reader(j, "", source));
+}
+
+json robot_params_json(const control::RobotParams& p) {
+  return {{"m", p.m},
+          {"J", p.J},
+          {"eta", p.eta},
+          {"gamma", p.gamma},
+          {"l", p.l},
+          {"r", p.r},
+          {"max_torque", p.max_torque ? json(*p.max_torque) : json()},
+          {"max_speed", p.max_speed},
+          {"max_accel", p.max_accel},
+          {"max_omega", p.max_omega},
+          {"max_alpha", p.max_alpha}};
 }
 
 control::RobotParams load_robot_file(const std::string& path) {

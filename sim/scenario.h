@@ -97,9 +97,13 @@ Scenario parse_scenario_text(const std::string& text, const std::string& source)
 // Read and parse a file; `source` in messages is the path as given.
 Scenario load_scenario_file(const std::string& path);
 
-// A robot parameter object {"m", "J", "eta", "gamma", "l", "r", "max_torque"?} (the
-// entries of a scenario's "robots"), from JSON or a file; errors as ScenarioError.
+// A robot parameter object {"m", "J", "eta", "gamma", "l", "r", "max_torque"?, "max_speed"?,
+// "max_accel"?, "max_omega"?, "max_alpha"?} (the entries of a scenario's "robots"), from
+// JSON or a file; errors as ScenarioError.
 control::RobotParams parse_robot_params(const nlohmann::json& j, const std::string& source);
+// The same object from parameters (max_torque null when unset), as the store and the API
+// show them.
+nlohmann::json robot_params_json(const control::RobotParams& p);
 control::RobotParams load_robot_file(const std::string& path);
 
 // Orders agents leaders first; throws ScenarioError (path "agents[i].leader") on an

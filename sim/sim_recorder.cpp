@@ -11,11 +11,6 @@ double unix_now() {
   return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
 }
 
-nlohmann::json params_json(const control::RobotParams& p) {
-  return {{"m", p.m}, {"J", p.J}, {"eta", p.eta}, {"gamma", p.gamma}, {"l", p.l}, {"r", p.r},
-          {"max_torque", p.max_torque ? nlohmann::json(*p.max_torque) : nlohmann::json()}};
-}
-
 }  // namespace
 
 SimRecorder::SimRecorder(const std::string& db_path, const Scenario& sc, const std::string& text)
@@ -40,7 +35,7 @@ SimRecorder::SimRecorder(const std::string& db_path, const Scenario& sc, const s
     r.agent = a.id;
     r.plant = "offline";
     r.robot = a.robot;
-    r.params = params_json(a.params).dump();
+    r.params = robot_params_json(a.params).dump();
     r.leader = a.leader;
     r.lx_off = a.follower.lx_off;
     r.ly_off = a.follower.ly_off;

@@ -15,7 +15,7 @@ namespace {
 
 using namespace testbed::protocol;
 
-const WireRobotParams kAgent1{27, 1.42, 18.0, 9.47, 0.23, 0.101, 5.0};
+const WireRobotParams kAgent1{27, 1.42, 18.0, 9.47, 0.23, 0.101, 5.0, 1.0, 0.5, 2.0, 3.0};
 
 Header header(std::uint32_t sender, std::uint32_t seq) {
   Header h;

@@ -13,6 +13,7 @@
 #include <optional>
 
 #include "control/trajectory.h"
+#include "protocol/robot_params.h"
 #include "robot_client/robot_agent.h"
 #include "robot_client/sim_drive.h"
 
@@ -24,12 +25,7 @@ using protocol::StopReason;
 inline constexpr int kRate = 100;  // control rate [Hz]
 inline constexpr std::uint32_t kExperiment = 1;
 
-inline protocol::WireRobotParams wire(const control::RobotParams& p) {
-  protocol::WireRobotParams w;
-  w.m = p.m, w.J = p.J, w.eta = p.eta, w.gamma = p.gamma, w.l = p.l, w.r = p.r;
-  w.max_torque = p.max_torque.value_or(0);
-  return w;
-}
+inline protocol::WireRobotParams wire(const control::RobotParams& p) { return protocol::to_wire(p); }
 
 // Agent a1 of circle_pentagon: agent 1's plant, following the virtual reference at
 // (0.5, 0.8) with smooth compensation, from (0.3, −1.5, 0).
