@@ -15,7 +15,7 @@ class CheckedReader {
   }
   void operator()(MsgType& v) { enum_in(v, 1, 12); }
   void operator()(PlantKind& v) { enum_in(v, 0, 1); }
-  void operator()(Mode& v) { enum_in(v, 0, 6); }
+  void operator()(Mode& v) { enum_in(v, 0, 7); }
   void operator()(StopReason& v) { enum_in(v, 0, 3); }
   void operator()(WelcomeStatus& v) { enum_in(v, 0, 2); }
   void operator()(AckStatus& v) { enum_in(v, 0, 1); }
@@ -107,6 +107,7 @@ const char* to_string(Mode m) {
     case Mode::kStopped: return "stopped";
     case Mode::kEstopped: return "estopped";
     case Mode::kFault: return "fault";
+    case Mode::kRejoining: return "rejoining";
   }
   return "?";
 }

@@ -22,6 +22,10 @@ namespace {
 
 constexpr auto kTick = std::chrono::milliseconds(100);  // HELLO / PING cadence (wall)
 constexpr std::int64_t kServerSilenceNs = 1'500'000'000;  // no PONG this long: HELLO again
+// The loop this far behind its next tick (wall time) resynchronises the agent instead of
+// catching up tick by tick: shorter stalls (a busy machine) are caught up, as the plant
+// would have moved on.
+constexpr std::int64_t kResyncNs = 500'000'000;
 
 void sleep_until(std::int64_t deadline_ns) {
   timespec ts{static_cast<time_t>(deadline_ns / 1'000'000'000),
@@ -70,6 +74,9 @@ void RobotDaemon::send(const M& msg) {
   std::array<std::uint8_t, protocol::kMaxDatagram> buf{};
   protocol::Header h;
   h.sender = robot_id_.load();
+  // Numbered and sent under one lock: the control thread sends too, and a datagram
+  // numbered first but sent second reached the server as a gap and a late one.
+  const std::lock_guard lock(send_mutex_);
   h.seq = ++seq_;
   h.send_time_ns = monotonic_ns();
   const std::size_t n = auth_->seal(buf, protocol::encode(h, msg, buf), cfg_.wall_clock());
@@ -130,11 +137,20 @@ void RobotDaemon::arm_timer() {
                ? std::string(" (") + protocol::to_string(why) + ")"
                : std::string()));
     }
+    if (const unsigned r = resyncs_.load(std::memory_order_relaxed); r != logged_resyncs_) {
+      logged_resyncs_ = r;
+      log("the control loop fell more than " + std::to_string(kResyncNs / 1'000'000) +
+          " ms behind (a stall): resynchronised to the experiment's time (" + std::to_string(r) +
+          " so far)");
+    }
     unsigned version = 0;
     const DriveNote note = drive_note_.load(&version);
     if (version != logged_note_) {
       logged_note_ = version;
-      log(note.fault ? std::string("drive fault: ") + note.reason.data() : std::string("drive ok"));
+      const std::string why = note.reason.data();
+      log(!note.fault                           ? std::string("drive ok")
+          : why.rfind("control law:", 0) == 0 ? "fault: " + why + "; zero torque until the next ASSIGN"
+                                              : "drive fault: " + why);
     }
     arm_timer();
   });
@@ -242,8 +258,10 @@ void RobotDaemon::on_datagram(std::size_t n) {
 }
 
 void RobotDaemon::publish_drive(const RobotAgent& agent, DriveNote& last) {
-  const bool fault = agent.drive_fault();
-  const char* why = fault ? agent.drive_fault_reason().c_str() : "";
+  const bool fault = agent.drive_fault() || agent.law_fault();
+  const char* why = agent.law_fault()     ? agent.law_fault_reason().c_str()
+                    : agent.drive_fault() ? agent.drive_fault_reason().c_str()
+                                          : "";
   if (fault == last.fault && std::strncmp(why, last.reason.data(), last.reason.size() - 1) == 0) return;
   last.fault = fault;
   last.faults = agent.drive_faults();
@@ -263,6 +281,7 @@ void RobotDaemon::control_loop() {
   auto send_now = [&](const protocol::Message& msg) {
     protocol::Header h;
     h.sender = robot_id_.load();
+    const std::lock_guard lock(send_mutex_);  // held for microseconds, as in send()
     h.seq = ++seq_;
     h.send_time_ns = monotonic_ns();
     const std::size_t n = auth_->seal(buf, protocol::encode(h, msg, buf), cfg_.wall_clock());
@@ -285,17 +304,22 @@ void RobotDaemon::control_loop() {
       }
     }
     agent.set_clock(rtt_ns_.load(), offset_ns_.load());
+    // A time jump (this process stopped, the machine stalled): on to the tick due now.
+    const std::int64_t now = monotonic_ns();
+    const bool resynced =
+        agent.started() && now - agent.tick_deadline_ns() > kResyncNs && agent.resync(now);
+    if (resynced) resyncs_.fetch_add(1, std::memory_order_relaxed);  // logged by the timer
     const InputSample in = agent.follows_robot() ? leader_.load() : reference_.load();
     const std::int64_t t0 = monotonic_ns();
     const TickOutput out = agent.tick(in);
     drive_->apply(out.tau);
     if (out.report_due) send_now(out.state);
     publish_drive(agent, note);
-    mode_.store(static_cast<std::uint8_t>(agent.mode()), std::memory_order_relaxed);
+    mode_.store(static_cast<std::uint8_t>(agent.reported_mode()), std::memory_order_relaxed);
     stop_reason_.store(static_cast<std::uint8_t>(agent.stop_reason()), std::memory_order_relaxed);
     const std::int64_t t1 = monotonic_ns();
     agent.note_exec_time(static_cast<double>(t1 - t0) / 1e3);
-    next += period;
+    next = resynced ? agent.tick_deadline_ns() : next + period;
     // Ticks stay on the server's clock: t = 0 moves as the offset estimate improves (a few
     // PINGs at START can be 20 ms off over a slow link, 0.2 s of experiment time at time
     // scale 10); the deadline follows by at most a tenth of a period per tick.

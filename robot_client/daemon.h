@@ -11,6 +11,7 @@
 #include <boost/asio/steady_timer.hpp>
 #include <functional>
 #include <memory>
+#include <mutex>
 #include <optional>
 #include <string>
 #include <thread>
@@ -94,12 +95,14 @@ class RobotDaemon {
   // Shared between the threads (lock-free).
   SeqlockBox<InputSample> reference_, leader_;  // the newest REFERENCE, LEADER_STATE
   SpscQueue<Command, 64> commands_;
-  std::atomic<std::uint32_t> seq_{0};
+  std::mutex send_mutex_;  // a datagram's seq and its sendto, from either thread, in order
+  std::uint32_t seq_ = 0;  // under send_mutex_
   std::atomic<std::uint32_t> robot_id_{0};
   std::atomic<std::int64_t> rtt_ns_{0}, offset_ns_{0};
   std::atomic<bool> running_{false};
   std::atomic<std::uint8_t> mode_{0}, stop_reason_{0};  // published by the control thread
   SeqlockBox<DriveNote> drive_note_;                     // published by the control thread
+  std::atomic<unsigned> resyncs_{0};                     // RobotAgent::resync calls
   DaemonCounters counters_;
 
   // Network thread only.
@@ -110,7 +113,7 @@ class RobotDaemon {
   InputFilter inputs_seen_;
   int ticks_ = 0;
   std::uint8_t logged_mode_ = 0;
-  unsigned logged_note_ = 0;
+  unsigned logged_note_ = 0, logged_resyncs_ = 0;
   bool told_unsigned_ = false, told_no_key_ = false;
 
   std::thread control_;

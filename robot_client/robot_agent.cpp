@@ -2,8 +2,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <stdexcept>
 
+#include "control/motion_limits.h"
 #include "protocol/robot_params.h"
 
 namespace testbed::robot {
@@ -33,6 +35,24 @@ bool follower_of(const protocol::Assign& a, control::FollowerConfig& f) {
     return false;
   }
   return true;
+}
+
+// Why the law's output cannot be applied, or "" if it can.
+std::string check_law(const control::RobotParams& p, const control::RobotState& s,
+                      const control::ControlOutput& out) {
+  if (!std::isfinite(out.u.u1) || !std::isfinite(out.u.u2) || !out.e.allFinite())
+    return "control law: a non-finite input or error (diverged, or absurd data)";
+  const double a = control::linear_acceleration(p, s.v, out.u.u1);
+  const double alpha = control::angular_acceleration(p, s.omega, out.u.u2);
+  if (std::abs(a) > kLawAccelBound || std::abs(alpha) > kLawAccelBound) {
+    char buf[160];
+    std::snprintf(buf, sizeof buf,
+                  "control law: asks for %.3g m/s² and %.3g rad/s² (bound %.0f; diverged, or "
+                  "absurd data)",
+                  a, alpha, kLawAccelBound);
+    return buf;
+  }
+  return "";
 }
 
 }  // namespace
@@ -95,6 +115,9 @@ bool RobotAgent::handle(const Command& c) {
       fresh_since_ = followable_since_ = -1;
       latency_.reset(), seen_seq_ = 0;
       used_seq_ = 0, used_arrival_ns_ = 0, used_t_ = 0;  // no input of this experiment yet
+      rejoining_ = rejoin_armed_ = false;
+      coast_ticks_ = 0;
+      law_fault_.clear();
       return true;
     }
     case CommandKind::kStart:
@@ -118,6 +141,10 @@ bool RobotAgent::handle(const Command& c) {
       latency_.reset(), seen_seq_ = 0;
       mode_ = Mode::kRunning;
       stop_reason_ = StopReason::kNone;
+      // A START handled after its t = 0 is a rejoin (a daemon back mid-run); one on time is
+      // the experiment's start, which the law does without limits (the paper's runs).
+      rejoining_ = false;
+      rejoin_armed_ = k_ > 0;
       return true;
     case CommandKind::kStop:
       if (c.experiment != experiment_) return true;  // not ours (an old experiment's STOP)
@@ -149,6 +176,43 @@ bool RobotAgent::retarget(const protocol::Assign& a) {
     latency_.reset(), seen_seq_ = 0;
   }
   return true;
+}
+
+bool RobotAgent::resync(std::int64_t now_ns) {
+  if (!started_ || now_ns <= start_ns_) return false;
+  const long due = static_cast<long>(
+      std::ceil(static_cast<double>(now_ns - start_ns_) * 1e-9 * time_scale_ * rate_));
+  if (due <= k_) return false;
+  if (drive_.simulated()) coast_ticks_ = due - k_;
+  k_ = due;
+  rejoin_armed_ = true;
+  return true;
+}
+
+protocol::Mode RobotAgent::reported_mode() const {
+  if (drive_fault_ || law_fault()) return Mode::kFault;
+  if (rejoining_ && (mode_ == Mode::kRunning || mode_ == Mode::kHolding)) return Mode::kRejoining;
+  return mode_;
+}
+
+void RobotAgent::update_rejoin(Mode was, bool law_used) {
+  const bool following = mode_ == Mode::kRunning || mode_ == Mode::kHolding;
+  // Back from a timeout stop: rejoining whatever |e| (a follower of a robot near its slot
+  // still has a leader that rejoins, and keeps up with it only within its own limits).
+  if (was == Mode::kStopped && following && !rejoining_)
+    rejoining_ = true, rejoin_near_since_ = -1, ++rejoins_;
+  // Back from holding (or a resync, or a late START): rejoining if far from its slot.
+  if (was == Mode::kHolding && mode_ == Mode::kRunning) rejoin_armed_ = true;
+  if (!following) {
+    if (mode_ != Mode::kStopped) rejoining_ = rejoin_armed_ = false;  // STOP, ESTOP, idle
+    return;
+  }
+  if (!law_used) return;
+  const double e = last_out_.e.norm();
+  if (rejoin_armed_) {
+    rejoin_armed_ = false;
+    if (e > kRejoinError && !rejoining_) rejoining_ = true, rejoin_near_since_ = -1, ++rejoins_;
+  }
 }
 
 std::int64_t RobotAgent::tick_deadline_ns() const {
@@ -216,6 +280,14 @@ control::BodyInputs RobotAgent::controlled_stop(const control::RobotState& s) co
 
 TickOutput RobotAgent::tick(const InputSample& in) {
   const double dt = 1.0 / rate_;
+  if (coast_ticks_ > 0) {  // after a resync: the simulated plant coasts through the gap
+    drive_.apply({});
+    for (; coast_ticks_ > 0; --coast_ticks_) {
+      const DriveReading c = drive_.read(dt);
+      estimate_.update(c.wheels);
+      if (c.fix) estimate_.fix(*c.fix);
+    }
+  }
   const DriveReading r = drive_.read(dt);
   if (r.fault && !drive_fault_) ++faults_;
   drive_fault_ = r.fault;
@@ -225,21 +297,39 @@ TickOutput RobotAgent::tick(const InputSample& in) {
   const control::Pose2& est = estimate_.pose();
   const control::RobotState s{est.x, est.y, est.theta, r.v, r.omega};
 
+  const Mode was = mode_;
   update_mode(in);
   control::BodyInputs u{};
   last_out_ = {};
   const bool have = current(in);
-  if ((mode_ == Mode::kRunning || mode_ == Mode::kHolding) && have) {
+  const bool law = (mode_ == Mode::kRunning || mode_ == Mode::kHolding) && have;
+  if (law) {
     last_out_ =
         control::compute_control(params_, follower_, s, extrapolate(in, time(), hold_timeout_));
     u = last_out_.u;
     used_seq_ = in.seq, used_arrival_ns_ = in.arrival_ns, used_t_ = in.t();
+    if (law_fault_.empty()) law_fault_ = check_law(params_, s, last_out_);
   } else if (mode_ == Mode::kStopped || mode_ == Mode::kRunning || mode_ == Mode::kHolding) {
     // Stopped, or waiting for its (new) leader's first data: a controlled stop, which is
-    // no torque at all for a robot at rest.
+    // no torque at all for a robot at rest. Stopped on a timeout with data of its leader,
+    // it still reports how far it is from where the law would take it.
+    if (mode_ == Mode::kStopped && stop_reason_ == StopReason::kTimeout && have)
+      last_out_.e =
+          control::compute_control(params_, follower_, s, extrapolate(in, time(), hold_timeout_)).e;
     u = controlled_stop(s);
   }
-  if (r.fault) u = {};  // the drive cannot be trusted: zero torque (e is still reported)
+  update_rejoin(was, law);
+  if (law && rejoining_) {
+    const control::LimitedInputs lim = control::limit_motion(params_, s.v, s.omega, u, dt);
+    u = lim.u;
+    if (lim.limited || last_out_.e.norm() > kRejoinError)
+      rejoin_near_since_ = -1;
+    else if (rejoin_near_since_ < 0)
+      rejoin_near_since_ = time();
+    if (rejoin_near_since_ >= 0 && time() - rejoin_near_since_ >= kRejoinSettle)
+      rejoining_ = false;  // back on its slot
+  }
+  if (r.fault || law_fault()) u = {};  // the drive or the law cannot be trusted: zero torque
   TickOutput out;
   out.tau = clamp(params_, control::to_torques(params_, u));
   const control::BodyInputs applied = control::to_inputs(params_, out.tau);
@@ -262,7 +352,7 @@ void RobotAgent::fill_state(protocol::State& st, const control::RobotState& s,
                             const DriveReading& r, const InputSample& in) const {
   st.experiment = experiment_;
   st.t = time();
-  st.mode = drive_fault_ ? Mode::kFault : mode_;  // reported; the state machine goes on
+  st.mode = reported_mode();  // rejoining, fault: reported; the state machine goes on
   st.stop_reason = stop_reason_;
   st.x = s.x, st.y = s.y, st.theta = s.theta;
   if (r.true_pose) {

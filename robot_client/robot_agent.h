@@ -38,6 +38,18 @@ struct AgentDefaults {
 // Time constant of the controlled stop: v and ω decay like e^{−t/τ} [s].
 inline constexpr double kStopTimeConstant = 0.08;
 
+// A robot back from a timeout stop, or back from holding, a stall of its process or a late
+// START with |e| above this, rejoins its slot within its motion limits (mode `rejoining`)
+// until |e| is below it again and the law asks for no more than the limits allow [m].
+inline constexpr double kRejoinError = 0.05;
+// ... and has stayed so for this long [s of experiment time]: a follower of a robot whose
+// leader rejoins too is near its slot at first, and needs its limits as the leader speeds up.
+inline constexpr double kRejoinSettle = 1.0;
+
+// A law asking for more linear [m/s²] or angular [rad/s²] acceleration than this, 100 g,
+// has diverged or been given absurd data: the robot faults (RobotAgent::law_fault).
+inline constexpr double kLawAccelBound = 1000;
+
 struct TickOutput {
   control::WheelTorques tau;          // to apply now
   bool report_due = false;            // send `state` now
@@ -59,7 +71,19 @@ class RobotAgent {
   // One control period. `input` is the newest leader information.
   TickOutput tick(const InputSample& input);
 
+  // A time jump: the loop found itself `now_ns` (daemon clock) far past the next tick's
+  // deadline (the process was stopped, or the machine stalled). A started agent moves its
+  // experiment time on to the tick due now at once, as a START handled late does, so that
+  // it reports, and judges the age of its inputs, on the experiment's time. A simulated
+  // plant coasts through the gap under zero torque, as a real robot does once its board's
+  // command watchdog has cut the motors (docs/hardware.md); a real one's encoders tell the
+  // odometry where it went. Then it rejoins (kRejoinError). False if not started.
+  bool resync(std::int64_t now_ns);
+
+  // The mode the state machine is in; reported() is what STATE says (rejoining, fault).
   protocol::Mode mode() const { return mode_; }
+  protocol::Mode reported_mode() const;
+  bool rejoining() const { return rejoining_; }
   protocol::StopReason stop_reason() const { return stop_reason_; }
   double time() const { return static_cast<double>(k_) / rate_; }  // experiment time [s]
   int control_rate() const { return rate_; }
@@ -71,6 +95,10 @@ class RobotAgent {
   bool follows_robot() const { return leader_is_robot_; }
   // The drive at the last tick: a fault (zero torque was applied) and why; fault onsets so far.
   bool drive_fault() const { return drive_fault_; }
+  // The law gave a non-finite input or error, or asked for accelerations no robot has
+  // (kLawAccelBound): zero torque and STATE mode `fault` until the next ASSIGN. Why, if so.
+  bool law_fault() const { return !law_fault_.empty(); }
+  const std::string& law_fault_reason() const { return law_fault_; }
   const std::string& drive_fault_reason() const { return fault_reason_; }
   std::uint32_t drive_faults() const { return faults_; }
 
@@ -90,6 +118,8 @@ class RobotAgent {
   bool usable(const InputSample& in) const;
   bool current(const InputSample& in) const;  // usable, and of the stream waited for
   void update_mode(const InputSample& in);
+  // Enters or leaves `rejoining` after the law gave `out` in mode_ (was: the mode before).
+  void update_rejoin(protocol::Mode was, bool law_used);
   control::ControlOutput compute(const InputSample& in, const control::RobotState& s);
   control::BodyInputs controlled_stop(const control::RobotState& s) const;
   void fill_state(protocol::State& st, const control::RobotState& s, const DriveReading& r,
@@ -125,8 +155,15 @@ class RobotAgent {
   double exec_max_us_ = 0;
   std::int64_t rtt_ns_ = 0, offset_ns_ = 0;
   bool drive_fault_ = false;
+  // Rejoining: the law's inputs pass through control::limit_motion. rejoin_armed_: back
+  // from holding, a timeout stop or a resync, and not yet judged near its slot.
+  bool rejoining_ = false, rejoin_armed_ = false;
+  double rejoin_near_since_ = -1;
+  long coast_ticks_ = 0;  // control periods a simulated plant coasts through at the next tick  // experiment time since which it has been near and unlimited
+  std::uint32_t rejoins_ = 0;  // entries into rejoining so far
   std::string fault_reason_;
   std::uint32_t faults_ = 0;
+  std::string law_fault_;  // empty: none
 };
 
 }  // namespace testbed::robot

@@ -250,6 +250,7 @@ export class LiveView {
       set_text(c.loss, fmt(r.loss_percent, 1));
       const reason = r.stop_reason && r.stop_reason !== 'none' ? ` (${r.stop_reason})` : '';
       set_text(c.mode, r.mode ? `${r.mode}${reason}` : '—');
+      c.mode.dataset.mode = r.mode || '';
       set_text(c.leader, r.leader || '—');
       set_text(c.error, fmt_mag(err_norm(r.e, r.error)));
       set_text(c.v, fmt(r.v, 3));

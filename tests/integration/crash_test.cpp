@@ -237,7 +237,13 @@ TEST(DaemonKill, StopPolicyHoldsTheFollowerAndTakesTheDaemonBack) {
   std::printf("formation |e| < 0.02 m %.2f s after a1 restarted\n", t_back - k.t_restart);
   EXPECT_LE(t_back - k.t_restart, 20.0);
 
-  const json evs = events(tb, 1);
+  // The events of the last mode changes reach the store within the writer's flush (50 ms):
+  // a3 is running again (after rejoining its slot within its limits) just as it converges.
+  json evs;
+  eventually([&] {
+    evs = events(tb, 1);
+    return has(agent_events(evs, "a3", k.t_restart), "mode running");
+  }, 5s);
   const auto e1 = agent_events(evs, "a1", k.t_kill - 1), e3 = agent_events(evs, "a3", k.t_kill - 1);
   std::printf("a1 events: %s\na3 events: %s\n", joined(e1).c_str(), joined(e3).c_str());
   for (const char* kind : {"lost", "rejoined", "assigned"}) EXPECT_TRUE(has(e1, kind)) << kind;
