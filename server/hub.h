@@ -46,6 +46,7 @@ class Hub {
   // ACKs, then calls done.
   void shutdown(std::function<void()> done);
   std::uint16_t udp_port() const { return udp_.port(); }
+  int udp_receive_buffer() const { return udp_.receive_buffer(); }
   // Datagrams dropped so far: undecodable (protocol::decode), or not HELLO from an unknown sender.
   std::uint64_t rejected_datagrams() const { return rejected_; }
   // Datagrams received, by authentication result (protocol::AuthResult); those that were

@@ -235,6 +235,12 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "testbed-server: UDP %s\n",
                  o.key.empty() ? "unsigned (no --key: loopback only)"
                                : ("signed and verified with the key of " + o.key).c_str());
+  if (const int rb = hub->udp_receive_buffer(); rb < server::UdpEndpoint::kReceiveBuffer)
+    std::fprintf(stderr,
+                 "testbed-server: UDP receive buffer %d KiB, not the %d KiB asked: the kernel's "
+                 "net.core.rmem_max caps it (as root: sysctl -w net.core.rmem_max=%d)\n",
+                 rb / 1024, server::UdpEndpoint::kReceiveBuffer / 1024,
+                 server::UdpEndpoint::kReceiveBuffer);
   hub->start();
   telemetry->start();
   http->start();

@@ -59,6 +59,7 @@ RobotLink::Arrival RobotLink::arrive(std::uint32_t seq) {
   }
   ++received;
   if (back < 64) window |= std::uint64_t{1} << back;
+  if (gaps > 0) --gaps;  // it fills a hole counted when a newer one overtook it
   return Arrival::kLate;
 }
 

@@ -52,7 +52,7 @@ struct RobotLink {
   // Datagram sequence accounting (loss and gaps), since the daemon's last HELLO. `late`
   // counts datagrams older than the newest one (duplicates included), `duplicates` the
   // copies of one already received (within the last 64 seqs); `received` counts each
-  // datagram once.
+  // datagram once; `gaps` the seqs skipped and not (yet) received late: datagrams lost.
   std::uint32_t first_seq = 0, max_seq = 0;
   std::uint64_t received = 0, gaps = 0, late = 0, duplicates = 0;
   std::uint64_t window = 0;  // bit i: seq max_seq − i has been received

@@ -1,5 +1,7 @@
 #include "server/udp_endpoint.h"
 
+#include <sys/socket.h>
+
 #include <cstdio>
 
 #include "protocol/clock.h"
@@ -19,6 +21,16 @@ UdpEndpoint::UdpEndpoint(asio::io_context& io, const udp::endpoint& bind, Handle
   socket_.open(bind.protocol());
   socket_.bind(bind);  // throws system_error (e.g. address in use), reported by main
   socket_.non_blocking(true);
+  // Room for the datagrams of every robot while the io thread is busy elsewhere for a
+  // moment: the default (208 KiB) holds a few hundred. SO_RCVBUFFORCE passes
+  // net.core.rmem_max where the process may (CAP_NET_ADMIN); SO_RCVBUF is capped by it.
+  const int fd = socket_.native_handle();
+  const int want = kReceiveBuffer;
+  if (::setsockopt(fd, SOL_SOCKET, SO_RCVBUFFORCE, &want, sizeof want) != 0)
+    ::setsockopt(fd, SOL_SOCKET, SO_RCVBUF, &want, sizeof want);
+  socklen_t len = sizeof receive_buffer_;
+  ::getsockopt(fd, SOL_SOCKET, SO_RCVBUF, &receive_buffer_, &len);
+  receive_buffer_ /= 2;  // the kernel reports twice the size asked, for its bookkeeping
   port_ = socket_.local_endpoint().port();
 }
 

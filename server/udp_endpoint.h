@@ -37,6 +37,9 @@ class UdpEndpoint {
   // Encodes with the server's sender id and the next sequence number; returns that seq.
   std::uint32_t send(const boost::asio::ip::udp::endpoint& to, const protocol::Message& msg);
   std::uint16_t port() const { return port_; }
+  // The socket's receive buffer as the kernel granted it [bytes] (kReceiveBuffer asked).
+  int receive_buffer() const { return receive_buffer_; }
+  static constexpr int kReceiveBuffer = 8 << 20;
   std::uint64_t sent() const { return sent_; }
   std::uint64_t send_failures() const { return send_failures_; }
   bool has_key() const { return auth_->has_key(); }
@@ -54,6 +57,7 @@ class UdpEndpoint {
   boost::asio::ip::udp::endpoint from_;
   std::uint32_t seq_ = 0;
   std::uint16_t port_ = 0;
+  int receive_buffer_ = 0;
   std::uint64_t sent_ = 0, send_failures_ = 0;
 };
 

@@ -187,14 +187,19 @@ TEST(RobotLink, AccountsGapsLateDatagramsAndLoss) {
   EXPECT_NEAR(l.loss_percent(), 100.0 * 2 / 6, 1e-9);
   EXPECT_FALSE(l.account(13));  // late: reordered
   EXPECT_EQ(l.late, 1u);
-  EXPECT_EQ(l.gaps, 2u);  // gaps count what was skipped, not what is still missing
+  // gaps count what is still missing: 13 came late (a sender whose two threads numbered
+  // two datagrams in one order and sent them in the other made a "gap" of one that way).
+  EXPECT_EQ(l.gaps, 1u);
   EXPECT_EQ(l.max_seq, 15u);
   EXPECT_NEAR(l.loss_percent(), 100.0 * 1 / 6, 1e-9);
-  EXPECT_FALSE(l.account(12));  // a duplicate is late too
+  EXPECT_FALSE(l.account(12));  // a duplicate is late too, and fills nothing
   EXPECT_EQ(l.late, 2u);
+  EXPECT_EQ(l.gaps, 1u);
   EXPECT_GE(l.loss_percent(), 0.0);  // never negative with duplicates
   EXPECT_TRUE(l.account(16));
-  EXPECT_EQ(l.gaps, 2u);
+  EXPECT_EQ(l.gaps, 1u);
+  EXPECT_FALSE(l.account(14));
+  EXPECT_EQ(l.gaps, 0u);
 }
 
 TEST(RobotLink, NoLossWithoutGaps) {
