@@ -201,8 +201,8 @@ void RobotAgent::update_rejoin(Mode was, bool law_used) {
   // still has a leader that rejoins, and keeps up with it only within its own limits).
   if (was == Mode::kStopped && following && !rejoining_)
     rejoining_ = true, rejoin_near_since_ = -1, ++rejoins_;
-  // Back from holding (or a resync, or a late START): rejoining if far from its slot.
-  if (was == Mode::kHolding && mode_ == Mode::kRunning) rejoin_armed_ = true;
+  // Back from holding, the robot was following its extrapolated leader all along: no rejoin
+  // (a lossy link makes many). After a resync or a late START: rejoining if far from its slot.
   if (!following) {
     if (mode_ != Mode::kStopped) rejoining_ = rejoin_armed_ = false;  // STOP, ESTOP, idle
     return;

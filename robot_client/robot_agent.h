@@ -38,9 +38,10 @@ struct AgentDefaults {
 // Time constant of the controlled stop: v and ω decay like e^{−t/τ} [s].
 inline constexpr double kStopTimeConstant = 0.08;
 
-// A robot back from a timeout stop, or back from holding, a stall of its process or a late
-// START with |e| above this, rejoins its slot within its motion limits (mode `rejoining`)
-// until |e| is below it again and the law asks for no more than the limits allow [m].
+// A robot back from a timeout stop, or back from a stall of its process or a late START
+// with |e| above this, rejoins its slot within its motion limits (mode `rejoining`) until
+// |e| is below it again and the law asks for no more than the limits allow [m]. (Back from
+// holding it followed its extrapolated leader all along: no rejoin.)
 inline constexpr double kRejoinError = 0.05;
 // ... and has stayed so for this long [s of experiment time]: a follower of a robot whose
 // leader rejoins too is near its slot at first, and needs its limits as the leader speeds up.

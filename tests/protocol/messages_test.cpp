@@ -268,9 +268,9 @@ TYPED_TEST(EveryMessage, AcceptsExtremeFiniteDoublesBitExactly) {
 // ---- Sizes ----
 
 TEST(BodySize, EmptyNames) {
-  EXPECT_EQ(body_size(Hello{}), 62u);
+  EXPECT_EQ(body_size(Hello{}), 94u);
   EXPECT_EQ(body_size(Welcome{}), 5u);
-  EXPECT_EQ(body_size(Assign{}), 187u);
+  EXPECT_EQ(body_size(Assign{}), 219u);
   EXPECT_EQ(body_size(Start{}), 20u);
   EXPECT_EQ(body_size(Stop{}), 4u);
   EXPECT_EQ(body_size(Estop{}), 1u);
@@ -286,11 +286,11 @@ TEST(BodySize, LongestNamesAndTheyRoundTrip) {
   const std::string longest(kNameMax, 'n');
   Hello h;
   ASSERT_TRUE(h.name.assign(longest));
-  EXPECT_EQ(body_size(h), 62u + kNameMax);
+  EXPECT_EQ(body_size(h), 94u + kNameMax);
   Assign a;
   ASSERT_TRUE(a.agent.assign(longest));
   ASSERT_TRUE(a.leader_name.assign(std::string(kNameMax, 'L')));
-  EXPECT_EQ(body_size(a), 187u + 2 * kNameMax);
+  EXPECT_EQ(body_size(a), 219u + 2 * kNameMax);
   EXPECT_LE(kHeaderSize + body_size(a), kMaxDatagram);
 
   const Decoded dh = decode(encoded(h));
