@@ -15,13 +15,18 @@
 namespace testbed::protocol {
 
 inline constexpr std::uint16_t kMagic = 0x5446;  // bytes 'F' 'T'
-inline constexpr std::uint8_t kVersion = 1;
+inline constexpr std::uint8_t kVersion = 2;  // 2: HELLO carries the daemon's secret
 inline constexpr std::size_t kHeaderSize = 24;
 inline constexpr std::size_t kMaxDatagram = 1200;  // never larger: fits any Ethernet MTU
 inline constexpr std::uint32_t kServerId = 0;      // sender id of the server
 inline constexpr std::size_t kNameMax = 32;
+inline constexpr std::size_t kSecretSize = 16;
 
 using Name = FixedString<kNameMax>;
+// A daemon process's secret: 16 random bytes drawn at its start, sent in every HELLO. The
+// server remembers it with the name and gives the name back only to a HELLO that carries
+// it (docs/protocol.md, "Who is a robot").
+using Secret = std::array<std::uint8_t, kSecretSize>;
 
 enum class MsgType : std::uint8_t {
   kHello = 1,
@@ -91,9 +96,10 @@ struct Hello {
   WireRobotParams params;          // the daemon's own robot
   std::uint16_t control_rate = 0;  // its default control rate [Hz]
   std::uint16_t report_rate = 0;   // its default report rate [Hz]
+  Secret secret{};                 // random, drawn once per daemon process
   template <class Ar>
   void fields(Ar& ar) {
-    ar(name), ar(plant), params.fields(ar), ar(control_rate), ar(report_rate);
+    ar(name), ar(plant), params.fields(ar), ar(control_rate), ar(report_rate), ar(secret);
   }
 };
 

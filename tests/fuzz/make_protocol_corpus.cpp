@@ -54,6 +54,7 @@ int main(int argc, char** argv) {
   hello.params = kAgent1;
   hello.control_rate = 100;
   hello.report_rate = 50;
+  hello.secret = {0x9f, 0x3c, 0x51, 0x07, 0xe2, 0x6a, 0xd4, 0x18, 0x73, 0xb5, 0x2e, 0xc9, 0x40, 0x8d, 0x66, 0xf1};
   failed += write(dir, "01_hello", header(0, 1), hello);
   hello.name = Name("");
   hello.plant = PlantKind::kHardware;

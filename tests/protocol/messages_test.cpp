@@ -268,7 +268,7 @@ TYPED_TEST(EveryMessage, AcceptsExtremeFiniteDoublesBitExactly) {
 // ---- Sizes ----
 
 TEST(BodySize, EmptyNames) {
-  EXPECT_EQ(body_size(Hello{}), 62u);
+  EXPECT_EQ(body_size(Hello{}), 78u);
   EXPECT_EQ(body_size(Welcome{}), 5u);
   EXPECT_EQ(body_size(Assign{}), 187u);
   EXPECT_EQ(body_size(Start{}), 20u);
@@ -286,7 +286,7 @@ TEST(BodySize, LongestNamesAndTheyRoundTrip) {
   const std::string longest(kNameMax, 'n');
   Hello h;
   ASSERT_TRUE(h.name.assign(longest));
-  EXPECT_EQ(body_size(h), 62u + kNameMax);
+  EXPECT_EQ(body_size(h), 78u + kNameMax);
   Assign a;
   ASSERT_TRUE(a.agent.assign(longest));
   ASSERT_TRUE(a.leader_name.assign(std::string(kNameMax, 'L')));
@@ -307,7 +307,7 @@ TEST(Encode, HeaderIsLittleEndianWithTheMagicSpellingFT) {
   h.seq = 42;
   h.send_time_ns = 1234567890123;
   const Bytes d = encoded(Ping{7}, h);
-  const Bytes expected = {'F',  'T',  0x01, 0x0B, 0x04, 0x00, 0x00, 0x00, 0x03, 0x00,
+  const Bytes expected = {'F',  'T',  0x02, 0x0B, 0x04, 0x00, 0x00, 0x00, 0x03, 0x00,
                           0x00, 0x00, 0x2A, 0x00, 0x00, 0x00, 0xCB, 0x04, 0xFB, 0x71,
                           0x1F, 0x01, 0x00, 0x00, 0x07, 0x00, 0x00, 0x00};
   EXPECT_EQ(d, expected);  // the example in docs/protocol.md
@@ -349,7 +349,7 @@ TEST(Decode, RejectsWrongMagic) {
 }
 
 TEST(Decode, RejectsWrongVersion) {
-  for (const std::uint8_t version : {0, 2, 255}) {
+  for (const std::uint8_t version : {0, 1, 3, 255}) {  // 1: before HELLO had a secret
     Bytes d = encoded(Ping{1});
     d[2] = version;
     EXPECT_EQ(decode_error(d), DecodeError::kBadVersion) << int{version};
@@ -373,10 +373,10 @@ TEST(Decode, ChecksInOrder) {
   Bytes huge(kMaxDatagram + 1, 0);  // too long, bad magic
   EXPECT_EQ(decode_error(huge), DecodeError::kTooLong);
   Bytes d = encoded(Ping{1});
-  d[0] = 0, d[2] = 2;  // bad magic, bad version
+  d[0] = 0, d[2] = 9;  // bad magic, bad version
   EXPECT_EQ(decode_error(d), DecodeError::kBadMagic);
   d = encoded(Ping{1});
-  d[2] = 2, d[4] = 9;  // bad version, length mismatch
+  d[2] = 9, d[4] = 9;  // bad version, length mismatch
   EXPECT_EQ(decode_error(d), DecodeError::kBadVersion);
   d = encoded(Ping{1});
   d[3] = 200, d[4] = 9;  // length mismatch, unknown type
