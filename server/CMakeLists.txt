@@ -7,6 +7,7 @@ add_library(server_lib
   http_session.cpp
   udp_endpoint.cpp
   robot_registry.cpp
+  endpoint_probe.cpp
   experiment.cpp
   hub.cpp
   hub_records.cpp

@@ -130,9 +130,10 @@ void Hub::on_datagram(const udp::endpoint& from, std::span<const std::uint8_t> d
 }
 
 void Hub::on_hello(const protocol::Hello& h, const udp::endpoint& from, std::int64_t now,
-                   std::uint32_t seq) {
+                   std::uint32_t seq, OldDaemon old) {
   RobotLink* link = nullptr;
-  const auto r = registry_.hello(h, from, now, link);
+  const auto r = registry_.hello(h, from, now, link, old);
+  if (r == RobotRegistry::HelloResult::kUnproven) return probe_old_daemon(h, from, seq);
   if (r == RobotRegistry::HelloResult::kNameInUse || r == RobotRegistry::HelloResult::kFull) {
     udp_.send(from, protocol::Welcome{0, r == RobotRegistry::HelloResult::kFull
                                              ? protocol::WelcomeStatus::kFull
@@ -146,13 +147,38 @@ void Hub::on_hello(const protocol::Hello& h, const udp::endpoint& from, std::int
   if (!fresh) return;  // a repeated HELLO
   event(experiment_of(link->name), link->name, r == RobotRegistry::HelloResult::kNew ? "joined" : "rejoined",
         {{"plant", protocol::to_string(link->plant)},
-         {"endpoint", from.address().to_string() + ":" + std::to_string(from.port())}});
+         {"endpoint", from.address().to_string() + ":" + std::to_string(from.port())},
+         {"restarted", r == RobotRegistry::HelloResult::kRestarted}});
   // A daemon that comes back has lost its assignment: assign it again.
   if (Experiment* e = active())
     for (auto& a : e->agents())
       if (a.robot_id == link->id) a.assigned = false, a.assign_seq = 0, a.switching = false;
   std::erase_if(pending_, [&](const Pending& p) { return p.robot_id == link->id; });
   if (r == RobotRegistry::HelloResult::kBack) leader_back(link->name);
+}
+
+void Hub::probe_old_daemon(const protocol::Hello& h, const udp::endpoint& from, std::uint32_t seq) {
+  const std::string name = h.name.str();
+  const RobotLink* holder = registry_.by_name(name);
+  if (!holder || probes_.count(name)) return;
+  const udp::endpoint old = holder->endpoint;
+  auto done = [this, alive = std::weak_ptr<int>(alive_), h, from, seq, name, old](OldDaemon v) {
+    if (alive.expired()) return;
+    probes_.erase(name);
+    const std::int64_t now = monotonic_ns();
+    if (const RobotLink* l = registry_.by_name(name); l && l->endpoint != old)
+      v = OldDaemon::kAlive;  // the holder moved meanwhile: what was probed is not it
+    auto& told = refusal_told_ns_[name];
+    if (v == OldDaemon::kAlive && (told == 0 || now - told > 10'000'000'000)) {  // one in 10 s
+      told = now;
+      auto text = [](const udp::endpoint& e) { return e.address().to_string() + ":" + std::to_string(e.port()); };
+      event(experiment_of(name), name, "hello_refused",
+            {{"endpoint", text(from)}, {"holder", text(old)},
+             {"reason", "another process holds the name: its daemon's socket is still open"}});
+    }
+    on_hello(h, from, now, seq, v);
+  };
+  probes_[name] = EndpointProbe::start(io_, old, std::move(done));
 }
 
 void Hub::on_state(RobotLink& link, std::uint32_t seq, const protocol::State& s, bool newest) {

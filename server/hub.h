@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "db/writer.h"
+#include "server/endpoint_probe.h"
 #include "server/experiment.h"
 #include "server/robot_registry.h"
 #include "server/udp_endpoint.h"
@@ -92,8 +93,13 @@ class Hub {
 
   void on_datagram(const boost::asio::ip::udp::endpoint& from, std::span<const std::uint8_t> d,
                    std::int64_t now);
+  // `old`: what an EndpointProbe found of the daemon that holds the name, if one ran.
   void on_hello(const protocol::Hello& h, const boost::asio::ip::udp::endpoint& from, std::int64_t now,
-                std::uint32_t seq);
+                std::uint32_t seq, OldDaemon old = OldDaemon::kUnknown);
+  // A HELLO with another secret than the name's: probes the old daemon's endpoint (one
+  // probe per name at a time; HELLOs meanwhile go unanswered), then answers it.
+  void probe_old_daemon(const protocol::Hello& h, const boost::asio::ip::udp::endpoint& from,
+                        std::uint32_t seq);
   // `newest`: no newer datagram of this robot has arrived; a late STATE is recorded as a
   // sample but neither replaces the newer state nor is relayed.
   void on_state(RobotLink& link, std::uint32_t seq, const protocol::State& s, bool newest);
@@ -141,6 +147,9 @@ class Hub {
   std::int64_t reference_seq_ = 0;
   std::map<std::uint32_t, std::pair<double, std::uint32_t>> overrun_events_;  // robot → (t, total)
   std::function<void(const nlohmann::json&)> event_hook_;
+  std::map<std::string, std::shared_ptr<EndpointProbe>> probes_;  // by robot name
+  std::map<std::string, std::int64_t> refusal_told_ns_;  // by name: its last hello_refused event
+  std::shared_ptr<int> alive_ = std::make_shared<int>(0);  // probes' handlers outlive no hub
   std::function<void()> shutdown_done_;
   std::int64_t shutdown_deadline_ns_ = 0;
 };

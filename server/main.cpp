@@ -235,6 +235,16 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "testbed-server: UDP %s\n",
                  o.key.empty() ? "unsigned (no --key: loopback only)"
                                : ("signed and verified with the key of " + o.key).c_str());
+  // Said even with --quiet: what any local process can do to the robots (README, "Who may
+  // move a robot"; docs/protocol.md, "Who is a robot").
+  if (o.key.empty())
+    std::fprintf(stderr,
+                 "testbed-server: without --key any local process can send this server datagrams "
+                 "and say HELLO as a robot: it can take a robot name that no daemon holds (one not "
+                 "claimed yet, or one whose daemon has exited), and then it receives that robot's "
+                 "commands and drives its followers. It cannot take a name from a daemon whose "
+                 "socket is still open, even a stopped or silent one. Give the server and every "
+                 "daemon --key FILE to accept only holders of the lab key.\n");
   hub->start();
   telemetry->start();
   http->start();

@@ -69,12 +69,15 @@ void RobotLink::reset_sequence() {
 
 RobotRegistry::HelloResult RobotRegistry::hello(const protocol::Hello& h,
                                                 const boost::asio::ip::udp::endpoint& from,
-                                                std::int64_t now_ns, RobotLink*& link) {
+                                                std::int64_t now_ns, RobotLink*& link, OldDaemon old) {
   const std::string name = h.name.str();
   RobotLink* l = by_name(name);
   HelloResult result = HelloResult::kBack;
-  if (l && l->connected && l->endpoint != from && now_ns - l->last_seen_ns < kLostAfterNs)
-    return HelloResult::kNameInUse;
+  if (l && l->secret != h.secret) {
+    if (old == OldDaemon::kUnknown) return HelloResult::kUnproven;
+    if (old == OldDaemon::kAlive) return HelloResult::kNameInUse;
+    result = HelloResult::kRestarted;
+  }
   if (!l) {
     if (links_.size() >= max_) return HelloResult::kFull;
     const std::uint32_t id = next_id_++;
@@ -83,10 +86,11 @@ RobotRegistry::HelloResult RobotRegistry::hello(const protocol::Hello& h,
     l->name = name;
     result = HelloResult::kNew;
   }
-  if (l->endpoint != from || !l->connected) {
+  if (l->endpoint != from || !l->connected || result != HelloResult::kBack) {
     l->joined_ns = now_ns;
     l->reset_sequence();
   }
+  l->secret = h.secret;
   l->endpoint = from;
   l->plant = h.plant;
   l->params = protocol::from_wire(h.params);

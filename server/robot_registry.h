@@ -42,6 +42,7 @@ class InputLatency {
 struct RobotLink {
   std::uint32_t id = 0;                 // its sender id
   std::string name;
+  protocol::Secret secret{};            // the daemon's secret (HELLO): who may use the name
   boost::asio::ip::udp::endpoint endpoint;
   protocol::PlantKind plant = protocol::PlantKind::kSim;
   control::RobotParams params;          // its own parameters (HELLO)
@@ -73,14 +74,33 @@ struct RobotLink {
   void reset_sequence();
 };
 
+// Who may use a name (docs/protocol.md, "Who is a robot"). A name belongs to the daemon
+// process that first said HELLO with it, known by the secret it drew at its start. A HELLO
+// with that secret gets the name back from any endpoint, at any time. A HELLO with another
+// secret (a restarted daemon, or another process) gets it only once the old daemon is
+// proved gone: nothing is bound any more at its endpoint (EndpointProbe). While its socket
+// is open (the process stopped, stalled or alive) the name stays its own.
+enum class OldDaemon {
+  kUnknown,  // not probed yet
+  kAlive,    // something is still bound at the old endpoint (or the probe went unanswered)
+  kGone,     // its port is closed: the old process is gone
+};
+
 class RobotRegistry {
  public:
   explicit RobotRegistry(std::size_t max_robots = 256) : max_(max_robots) {}
-  enum class HelloResult { kNew, kBack, kNameInUse, kFull };
-  // A HELLO from `from`: the same name from a lost link or a new endpoint of a
-  // restarted daemon gets its old id back.
+  enum class HelloResult {
+    kNew,        // a name not seen before: a new link, this secret
+    kBack,       // the same daemon (its secret), perhaps from a new endpoint
+    kRestarted,  // another secret, the old daemon gone: the new process takes the old id
+    kUnproven,   // another secret, `old` unknown: probe the old endpoint, then call again
+    kNameInUse,  // another secret while the old daemon is alive
+    kFull,
+  };
+  // A HELLO from `from`; `old` is what is known of the daemon that holds the name. Only
+  // kNew, kBack and kRestarted change the registry (and set `link`).
   HelloResult hello(const protocol::Hello& h, const boost::asio::ip::udp::endpoint& from,
-                    std::int64_t now_ns, RobotLink*& link);
+                    std::int64_t now_ns, RobotLink*& link, OldDaemon old = OldDaemon::kUnknown);
   RobotLink* by_id(std::uint32_t id);
   const RobotLink* by_id(std::uint32_t id) const;
   RobotLink* by_name(const std::string& name);

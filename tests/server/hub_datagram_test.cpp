@@ -37,8 +37,10 @@ Bytes encoded(const protocol::Message& m, std::uint32_t sender = 0, std::uint32_
   return protocol::datagram_of(m, sender, seq);
 }
 
-protocol::Hello hello(const std::string& name) {
+// `secret` stands for the daemon process (its 16 bytes all that value).
+protocol::Hello hello(const std::string& name, std::uint8_t secret = 1) {
   protocol::Hello h;
+  h.secret.fill(secret);
   h.name = protocol::Name(name);
   h.params = {27, 1.42, 18.0, 9.47, 0.23, 0.101, 0};
   h.control_rate = 100;
@@ -115,7 +117,7 @@ TEST_F(HubDatagrams, EveryKindOfBadDatagramIsCountedAndTheHubGoesOnServing) {
   bad.push_back(Bytes(ping.begin(), ping.begin() + 10));  // a truncated header
   bad.push_back(Bytes{});                                 // empty
   Bytes wrong_version = ping;
-  wrong_version[2] = 2;
+  wrong_version[2] = 1;  // the version before HELLO carried a secret
   bad.push_back(wrong_version);
   Bytes unknown_type = ping;
   unknown_type[3] = 99;
@@ -156,9 +158,46 @@ TEST_F(HubDatagrams, DatagramsOfAKnownRobotFromAnotherAddressAreRejected) {
   Peer& spoofer = peer();
   send(robot, encoded(protocol::Ping{1}, id, 2));  // the robot is fresh: its name is in use
   send(spoofer, encoded(protocol::Ping{1}, id, 2));
-  send(spoofer, encoded(hello("a1")));  // the name is in use from another address
+  send(spoofer, encoded(hello("a1", 2)));  // another process: the name is in use
   EXPECT_EQ(welcome(spoofer).status, protocol::WelcomeStatus::kNameInUse);
   EXPECT_EQ(hub_->rejected_datagrams(), 1u);
+}
+
+// Issue 12 item 6. Another secret gets a held name only once the holder's socket is
+// closed (the hub probes it); the holder's own secret gets it back from anywhere at once.
+TEST_F(HubDatagrams, AnotherSecretTakesANameOnlyOnceItsHoldersSocketIsClosed) {
+  make_hub();
+  Peer& robot = peer();
+  send(robot, encoded(hello("a1")));
+  const std::uint32_t id = welcome(robot).robot_id;
+  ASSERT_NE(id, 0u);
+  Peer& restarted = peer();
+  send(restarted, encoded(hello("a1", 3)));
+  EXPECT_EQ(welcome(restarted).status, protocol::WelcomeStatus::kNameInUse);
+  // The probe reached the holder: one empty datagram, which it would drop as malformed.
+  run_until([&] {
+    for (const Bytes& r : robot.raw)
+      if (r.empty()) return true;
+    return false;
+  });
+  // The same daemon from a new socket: taken at once, the same id.
+  Peer& moved = peer();
+  send(moved, encoded(hello("a1")));
+  const protocol::Welcome w = welcome(moved);
+  EXPECT_EQ(w.status, protocol::WelcomeStatus::kOk);
+  EXPECT_EQ(w.robot_id, id);
+  ASSERT_EQ(hub_->robots().body.size(), 1u);
+  EXPECT_EQ(hub_->robots().body[0]["endpoint"],
+            "127.0.0.1:" + std::to_string(moved.socket.local_endpoint().port()));
+  // Its socket closes (the process is gone): now a restarted daemon gets the name, the id.
+  const std::size_t before = restarted.got.size();
+  moved.socket.close();
+  send(restarted, encoded(hello("a1", 3), 0, 2));
+  const protocol::Welcome taken = welcome(restarted, before);
+  EXPECT_EQ(taken.status, protocol::WelcomeStatus::kOk);
+  EXPECT_EQ(taken.robot_id, id);
+  EXPECT_EQ(hub_->robots().body[0]["endpoint"],
+            "127.0.0.1:" + std::to_string(restarted.socket.local_endpoint().port()));
 }
 
 TEST_F(HubDatagrams, PastMaxRobotsNewNamesAreRefusedAsFull) {

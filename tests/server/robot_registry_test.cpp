@@ -1,5 +1,6 @@
-// Tests server/robot_registry.*: HELLO handling (new, repeated, back, name in use, full),
-// the lost-link sweep, datagram sequence accounting, InputLatency and to_json.
+// Tests server/robot_registry.*: HELLO handling (new, repeated, back, name in use, full;
+// who may take a name: the daemon's secret, a restarted daemon, an impostor), the
+// lost-link sweep, datagram sequence accounting, InputLatency and to_json.
 #include "server/robot_registry.h"
 
 #include <gtest/gtest.h>
@@ -19,9 +20,12 @@ const udp::endpoint kEp2(make_address("127.0.0.1"), 40002);
 const udp::endpoint kEp3(make_address("10.0.0.7"), 40001);
 constexpr std::int64_t kT0 = 1'000'000'000'000;  // an arbitrary monotonic time [ns]
 
+// A daemon's HELLO; `secret` stands for its process (its 16 bytes all that value).
 protocol::Hello hello(const std::string& name,
-                      protocol::PlantKind plant = protocol::PlantKind::kSim) {
+                      protocol::PlantKind plant = protocol::PlantKind::kSim,
+                      std::uint8_t secret = 1) {
   protocol::Hello h;
+  h.secret.fill(secret);
   h.name = protocol::Name(name);
   h.plant = plant;
   h.params = {27, 1.42, 18.0, 9.47, 0.23, 0.101, 0};
@@ -81,7 +85,22 @@ TEST(RobotRegistry, RepeatedHelloFromTheSameEndpointKeepsTheLink) {
   EXPECT_EQ(reg.all().size(), 1u);
 }
 
-TEST(RobotRegistry, BackAfterLostFromANewEndpointGetsTheSameId) {
+TEST(RobotRegistry, TheSameDaemonFromANewEndpointGetsItsNameBackWhileConnected) {
+  // Its secret proves it: no probe, no waiting for the old endpoint to go silent.
+  RobotRegistry reg;
+  RobotLink* l = nullptr;
+  ASSERT_EQ(reg.hello(hello("a1"), kEp1, kT0, l), Result::kNew);
+  const std::uint32_t id = l->id;
+  RobotLink* back = nullptr;
+  EXPECT_EQ(reg.hello(hello("a1"), kEp2, kT0 + 1, back), Result::kBack);
+  ASSERT_EQ(back, l);
+  EXPECT_EQ(back->id, id);
+  EXPECT_EQ(back->endpoint, kEp2);
+  EXPECT_TRUE(back->connected);
+  EXPECT_EQ(reg.all().size(), 1u);
+}
+
+TEST(RobotRegistry, TheSameDaemonBackAfterLostFromANewEndpointGetsTheSameId) {
   RobotRegistry reg;
   RobotLink* l = nullptr;
   ASSERT_EQ(reg.hello(hello("a1"), kEp1, kT0, l), Result::kNew);
@@ -99,8 +118,7 @@ TEST(RobotRegistry, BackAfterLostFromANewEndpointGetsTheSameId) {
   EXPECT_EQ(back->endpoint, kEp3);
   EXPECT_TRUE(back->connected);
   EXPECT_EQ(back->joined_ns, t);
-  EXPECT_EQ(back->received, 0u);  // a new process numbers its datagrams from 1 again
-  EXPECT_EQ(back->max_seq, 0u);
+  EXPECT_EQ(back->received, 0u);  // a new endpoint: its accounting starts again
   EXPECT_EQ(reg.all().size(), 1u);
 }
 
@@ -117,21 +135,72 @@ TEST(RobotRegistry, BackFromTheSameEndpointAfterLostRestartsTheSequence) {
   EXPECT_EQ(back->joined_ns, kT0 + 2 * kLostAfterNs);
 }
 
-TEST(RobotRegistry, NameInUseFromAnotherEndpointWhileConnected) {
+// Issue 12 item 6: a second process took a1's name 0.35 s after the real daemon went
+// silent (SIGSTOP). Another secret never takes a name unless the old daemon is proved
+// gone, however long it has been silent.
+TEST(RobotRegistry, AnotherSecretNeverTakesTheNameWhileTheOldDaemonIsAlive) {
   RobotRegistry reg;
   RobotLink* l = nullptr;
   ASSERT_EQ(reg.hello(hello("a1"), kEp1, kT0, l), Result::kNew);
-  RobotLink* other = nullptr;
-  EXPECT_EQ(reg.hello(hello("a1"), kEp2, kT0 + kLostAfterNs - 1, other), Result::kNameInUse);
-  EXPECT_EQ(other, nullptr);
-  EXPECT_EQ(l->endpoint, kEp1);  // the link is untouched
-  EXPECT_EQ(l->last_seen_ns, kT0);
+  for (std::uint32_t s = 1; s <= 20; ++s) l->account(s);
+  const std::uint32_t id = l->id;
+  const protocol::Hello impostor = hello("a1", protocol::PlantKind::kSim, 2);
+  for (const std::int64_t t : {kT0 + 1, kT0 + kLostAfterNs + 1, kT0 + 100'000'000'000}) {
+    reg.sweep(t);
+    RobotLink* other = nullptr;
+    EXPECT_EQ(reg.hello(impostor, kEp2, t, other), Result::kUnproven) << t;
+    EXPECT_EQ(reg.hello(impostor, kEp2, t, other, OldDaemon::kAlive), Result::kNameInUse) << t;
+    EXPECT_EQ(other, nullptr);
+    // The link is untouched: its endpoint, its secret, its accounting.
+    EXPECT_EQ(l->endpoint, kEp1);
+    EXPECT_EQ(l->last_seen_ns, kT0);
+    EXPECT_EQ(l->received, 20u);
+    EXPECT_EQ(l->secret, hello("a1").secret);
+  }
   EXPECT_EQ(reg.all().size(), 1u);
-  // Once the first daemon has been silent for kLostAfterNs the name can be taken over,
-  // even before a sweep has marked it lost.
-  EXPECT_EQ(reg.hello(hello("a1"), kEp2, kT0 + kLostAfterNs + 1, other), Result::kBack);
-  EXPECT_EQ(other, l);
-  EXPECT_EQ(l->endpoint, kEp2);
+  // The real daemon, presenting its secret, is taken back, from a new endpoint too.
+  RobotLink* back = nullptr;
+  EXPECT_EQ(reg.hello(hello("a1"), kEp3, kT0 + 100'000'000'001, back), Result::kBack);
+  ASSERT_EQ(back, l);
+  EXPECT_EQ(back->id, id);
+  EXPECT_EQ(back->endpoint, kEp3);
+  EXPECT_TRUE(back->connected);
+}
+
+TEST(RobotRegistry, ARestartedDaemonTakesTheNameOnceTheOldOneIsGone) {
+  RobotRegistry reg;
+  RobotLink* l = nullptr;
+  ASSERT_EQ(reg.hello(hello("a1"), kEp1, kT0, l), Result::kNew);
+  for (std::uint32_t s = 1; s <= 50; ++s) l->account(s);
+  const std::uint32_t id = l->id;
+  const protocol::Hello restarted = hello("a1", protocol::PlantKind::kSim, 3);
+  // Even before the old link went silent (a quick restart): its socket is closed.
+  RobotLink* back = nullptr;
+  EXPECT_EQ(reg.hello(restarted, kEp2, kT0 + 1000, back), Result::kUnproven);
+  EXPECT_EQ(reg.hello(restarted, kEp2, kT0 + 1000, back, OldDaemon::kGone), Result::kRestarted);
+  ASSERT_EQ(back, l);
+  EXPECT_EQ(back->id, id);  // the old id: the experiment's binding holds
+  EXPECT_EQ(back->endpoint, kEp2);
+  EXPECT_EQ(back->secret, restarted.secret);
+  EXPECT_EQ(back->received, 0u);  // a new process numbers its datagrams from 1 again
+  EXPECT_EQ(back->joined_ns, kT0 + 1000);
+  EXPECT_TRUE(back->connected);
+  // Now the new secret owns the name: the old process (were it alive after all) has to
+  // prove the new one gone.
+  RobotLink* old = nullptr;
+  EXPECT_EQ(reg.hello(hello("a1"), kEp1, kT0 + 2000, old), Result::kUnproven);
+  EXPECT_EQ(reg.hello(hello("a1"), kEp1, kT0 + 2000, old, OldDaemon::kAlive), Result::kNameInUse);
+  EXPECT_EQ(reg.hello(restarted, kEp2, kT0 + 3000, back), Result::kBack);
+  EXPECT_EQ(reg.all().size(), 1u);
+}
+
+TEST(RobotRegistry, ANewNameIsTakenWhateverIsSaidOfAnOldDaemon) {
+  RobotRegistry reg;
+  RobotLink* l = nullptr;
+  EXPECT_EQ(reg.hello(hello("a1"), kEp1, kT0, l, OldDaemon::kAlive), Result::kNew);
+  EXPECT_EQ(reg.hello(hello("a2", protocol::PlantKind::kSim, 2), kEp2, kT0, l, OldDaemon::kGone),
+            Result::kNew);
+  EXPECT_EQ(reg.all().size(), 2u);
 }
 
 TEST(RobotRegistry, FullRegistryRefusesNewNamesButNotKnownOnes) {
