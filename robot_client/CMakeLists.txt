@@ -11,6 +11,7 @@ add_library(robot_lib
   robot_agent.cpp
   clock_sync.cpp
   daemon.cpp
+  hello_schedule.cpp
   hardware_robot.cpp
   serial_protocol.cpp
   serial_port.cpp

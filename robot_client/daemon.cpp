@@ -1,5 +1,6 @@
 #include "robot_client/daemon.h"
 
+#include <sys/random.h>
 #include <sys/socket.h>
 
 #include <algorithm>
@@ -8,6 +9,7 @@
 #include <cstdio>
 #include <cstring>
 #include <ctime>
+#include <stdexcept>
 
 #include "protocol/clock.h"
 #include "protocol/robot_params.h"
@@ -22,6 +24,20 @@ namespace {
 
 constexpr auto kTick = std::chrono::milliseconds(100);  // HELLO / PING cadence (wall)
 constexpr std::int64_t kServerSilenceNs = 1'500'000'000;  // no PONG this long: HELLO again
+constexpr std::int64_t kTickNs = 100'000'000, kSilentHelloNs = 500'000'000;
+
+// 16 bytes from the kernel's random source: this process's secret.
+protocol::Secret draw_secret() {
+  protocol::Secret s{};
+  std::size_t got = 0;
+  while (got < s.size()) {
+    const ssize_t n = ::getrandom(s.data() + got, s.size() - got, 0);
+    if (n < 0 && errno == EINTR) continue;
+    if (n < 0) throw std::runtime_error(std::string("getrandom: ") + std::strerror(errno));
+    got += static_cast<std::size_t>(n);
+  }
+  return s;
+}
 
 void sleep_until(std::int64_t deadline_ns) {
   timespec ts{static_cast<time_t>(deadline_ns / 1'000'000'000),
@@ -49,7 +65,8 @@ RobotDaemon::RobotDaemon(asio::io_context& io, DaemonConfig config, std::unique_
       auth_(cfg_.key ? std::make_unique<protocol::DatagramAuth>(*cfg_.key, cfg_.replay)
                      : std::make_unique<protocol::DatagramAuth>()),
       socket_(io),
-      timer_(io) {
+      timer_(io),
+      secret_(draw_secret()) {
   cfg_.key.reset();  // the signer and the verifier hold it
   socket_.open(cfg_.server.protocol());
   socket_.bind(udp::endpoint(cfg_.server.address().is_loopback() && cfg_.server.address().is_v4()
@@ -106,6 +123,7 @@ void RobotDaemon::send_hello() {
   h.params = protocol::to_wire(cfg_.defaults.params);
   h.control_rate = static_cast<std::uint16_t>(cfg_.defaults.control_rate);
   h.report_rate = static_cast<std::uint16_t>(cfg_.defaults.report_rate);
+  h.secret = secret_;
   send(h);
 }
 
@@ -115,10 +133,12 @@ void RobotDaemon::arm_timer() {
   timer_.expires_after(kTick);
   timer_.async_wait([this](const boost::system::error_code& ec) {
     if (ec || !running_) return;
-    const bool silent = monotonic_ns() - last_pong_ns_ > kServerSilenceNs;
-    if (!welcomed() || silent) {
-      if (welcomed() && silent) log("server silent: saying HELLO again");
-      if (++ticks_ % 5 == 0 || !welcomed()) send_hello();
+    const std::int64_t now = monotonic_ns();
+    const bool silent = welcomed() && now - last_pong_ns_ > kServerSilenceNs;
+    if (silent && !told_silent_) told_silent_ = true, log("server silent: saying HELLO again");
+    if ((!welcomed() || silent) && hello_.due(now)) {
+      send_hello();
+      hello_.sent(now, silent ? kSilentHelloNs : kTickNs);
     }
     send_ping();
     if (const std::uint8_t m = mode_.load(); m != logged_mode_) {
@@ -195,11 +215,12 @@ void RobotDaemon::on_datagram(std::size_t n) {
         using M = std::decay_t<decltype(m)>;
         if constexpr (std::is_same_v<M, protocol::Welcome>) {
           if (m.status != protocol::WelcomeStatus::kOk) {
-            log(m.status == protocol::WelcomeStatus::kNameInUse ? "refused: name in use"
-                                                                : "refused: server full");
+            if (const auto line = hello_.refused(m.status, now)) log(*line);
             return;
           }
           if (robot_id_.exchange(m.robot_id) != m.robot_id) log("welcomed as robot " + std::to_string(m.robot_id));
+          if (const auto line = hello_.welcomed(now)) log(*line);
+          told_silent_ = false;
           commands_seen_.forget_sequence();  // a restarted server numbers from 1 again
           inputs_seen_.forget_sequence();
           last_pong_ns_ = now;
@@ -234,6 +255,7 @@ void RobotDaemon::on_datagram(std::size_t n) {
           rtt_ns_ = clock_.rtt_ns();
           offset_ns_ = clock_.offset_ns();
           last_pong_ns_ = now;
+          told_silent_ = false;
         } else {
           ++counters_.rejected;  // not for a daemon
         }

@@ -19,6 +19,7 @@
 #include "protocol/messages.h"
 #include "robot_client/clock_sync.h"
 #include "robot_client/drive.h"
+#include "robot_client/hello_schedule.h"
 #include "robot_client/input.h"
 #include "robot_client/input_filter.h"
 #include "robot_client/lockfree.h"
@@ -106,9 +107,11 @@ class RobotDaemon {
   ClockSync clock_;
   std::int64_t last_pong_ns_ = 0;
   std::uint32_t ping_id_ = 0;
+  protocol::Secret secret_{};  // drawn at construction, in every HELLO (docs/protocol.md)
+  HelloSchedule hello_;
+  bool told_silent_ = false;
   CommandFilter commands_seen_;
   InputFilter inputs_seen_;
-  int ticks_ = 0;
   std::uint8_t logged_mode_ = 0;
   unsigned logged_note_ = 0;
   bool told_unsigned_ = false, told_no_key_ = false;
