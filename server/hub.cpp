@@ -154,7 +154,7 @@ void Hub::on_hello(const protocol::Hello& h, const udp::endpoint& from, std::int
     for (auto& a : e->agents())
       if (a.robot_id == link->id) a.assigned = false, a.assign_seq = 0, a.switching = false;
   std::erase_if(pending_, [&](const Pending& p) { return p.robot_id == link->id; });
-  if (r == RobotRegistry::HelloResult::kBack) leader_back(link->name);
+  if (r != RobotRegistry::HelloResult::kNew) leader_back(link->name);  // kBack, kRestarted
 }
 
 void Hub::probe_old_daemon(const protocol::Hello& h, const udp::endpoint& from, std::uint32_t seq) {
