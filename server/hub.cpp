@@ -455,6 +455,8 @@ void Hub::poll_shutdown() {
   if (pending_.empty() || monotonic_ns() > shutdown_deadline_ns_) {
     house_timer_.cancel();
     stream_timer_.cancel();
+    for (auto& [name, probe] : probes_) probe->cancel();
+    probes_.clear();
     udp_.close();
     if (auto done = std::move(shutdown_done_)) done();
     return;
