@@ -245,6 +245,12 @@ int main(int argc, char** argv) {
                  "commands and drives its followers. It cannot take a name from a daemon whose "
                  "socket is still open, even a stopped or silent one. Give the server and every "
                  "daemon --key FILE to accept only holders of the lab key.\n");
+  if (const int rb = hub->udp_receive_buffer(); rb < server::UdpEndpoint::kReceiveBuffer)
+    std::fprintf(stderr,
+                 "testbed-server: UDP receive buffer %d KiB, not the %d KiB asked: the kernel's "
+                 "net.core.rmem_max caps it (as root: sysctl -w net.core.rmem_max=%d)\n",
+                 rb / 1024, server::UdpEndpoint::kReceiveBuffer / 1024,
+                 server::UdpEndpoint::kReceiveBuffer);
   hub->start();
   telemetry->start();
   http->start();
