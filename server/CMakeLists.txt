@@ -4,6 +4,7 @@ find_package(Threads REQUIRED)
 
 add_library(server_lib
   http_server.cpp
+  http_admission.cpp
   http_session.cpp
   udp_endpoint.cpp
   robot_registry.cpp

@@ -274,15 +274,52 @@ struct HttpServer::Impl : std::enable_shared_from_this<HttpServer::Impl> {
       });
       return;
     }
-    std::erase_if(sessions, [](const std::weak_ptr<HttpSession>& s) { return s.expired(); });
-    if (sessions.size() >= context->limits.max_connections) {
-      socket.close(ec);  // over the cap
-    } else {
-      auto session = std::make_shared<HttpSession>(std::move(socket), context);
-      sessions.push_back(session);
-      session->run();
-    }
+    admit(std::move(socket));
     accept();
+  }
+
+  // The admission policy (http_admission.h) decides; this carries it out.
+  void admit(tcp::socket socket) {
+    std::vector<std::shared_ptr<HttpSession>> live;
+    std::vector<ConnectionView> views;
+    for (const auto& weak : sessions)
+      if (auto s = weak.lock()) views.push_back(s->view()), live.push_back(std::move(s));
+    error_code ec;
+    const std::string peer = socket.remote_endpoint(ec).address().to_string();
+    if (ec) return;  // already gone
+    const Admission a = server::admit(context->admission, AdmissionClock::now(), peer, views);
+    if (!a.accepted()) {
+      ++counters.refused;
+      return refuse(socket, a.reason);
+    }
+    if (a.evict) {
+      for (const auto& s : live)
+        if (s->view().id == *a.evict) s->close();
+      ++counters.evicted;
+    }
+    ++counters.accepted;
+    if (a.reserved) ++counters.reserved;
+    sessions.clear();
+    for (const auto& s : live)
+      if (!a.evict || s->view().id != *a.evict) sessions.push_back(s);
+    auto session = std::make_shared<HttpSession>(std::move(socket), context, ++next_id, a.reserved);
+    sessions.push_back(session);
+    session->run();
+  }
+
+  // 503 at once, without reading the request (a fresh socket's buffer takes it whole).
+  static void refuse(tcp::socket& socket, const char* reason) {
+    const std::string body = std::string(R"({"error":"too many connections ()") + reason +
+                             R"(): retry shortly"})";
+    const std::string response =
+        "HTTP/1.1 503 Service Unavailable\r\nServer: testbed-server\r\n"
+        "Content-Type: application/json\r\nCache-Control: no-store\r\nRetry-After: 1\r\n"
+        "Connection: close\r\nContent-Length: " + std::to_string(body.size()) + "\r\n\r\n" + body;
+    error_code ec;
+    socket.non_blocking(true, ec);
+    socket.write_some(asio::buffer(response), ec);
+    socket.shutdown(tcp::socket::shutdown_send, ec);
+    socket.close(ec);
   }
 
   void stop() {
@@ -298,6 +335,8 @@ struct HttpServer::Impl : std::enable_shared_from_this<HttpServer::Impl> {
   asio::steady_timer retry;
   std::shared_ptr<const SessionContext> context;
   std::vector<std::weak_ptr<HttpSession>> sessions;
+  std::uint64_t next_id = 0;
+  HttpCounters counters;
   std::uint16_t port = 0;
   bool started = false;
   bool stopped = false;
@@ -305,10 +344,22 @@ struct HttpServer::Impl : std::enable_shared_from_this<HttpServer::Impl> {
 
 HttpServer::HttpServer(asio::io_context& io, const tcp::endpoint& endpoint, const Router& router,
                        HttpLimits limits, asio::thread_pool* workers) {
-  if (limits.max_header == 0 || limits.max_connections == 0 || limits.idle_timeout_s <= 0)
+  if (limits.max_header == 0 || limits.max_connections == 0 || limits.idle_timeout_s <= 0 ||
+      limits.header_timeout_s <= 0 || limits.max_per_peer == 0)
     throw std::invalid_argument(
-        "HttpLimits: max_header, max_connections and idle_timeout_s must be > 0");
-  auto context = std::make_shared<const SessionContext>(SessionContext{router, limits, workers});
+        "HttpLimits: max_header, max_connections, max_per_peer, header_timeout_s and "
+        "idle_timeout_s must be > 0");
+  if (limits.reserve >= limits.max_connections)
+    throw std::invalid_argument("HttpLimits: reserve must be below max_connections");
+  AdmissionLimits admission;
+  admission.max_connections = limits.max_connections;
+  admission.max_per_peer = limits.max_per_peer;
+  admission.reserve = limits.reserve;
+  admission.header_timeout = std::chrono::seconds(limits.header_timeout_s);
+  admission.idle_timeout = std::chrono::seconds(limits.idle_timeout_s);
+  admission.linger = std::min<std::chrono::milliseconds>(std::chrono::seconds(2), admission.idle_timeout);
+  auto context =
+      std::make_shared<const SessionContext>(SessionContext{router, limits, workers, admission});
   impl_ = std::make_shared<Impl>(io, endpoint, std::move(context));
 }
 
@@ -321,6 +372,8 @@ void HttpServer::start() {
 void HttpServer::stop() { impl_->stop(); }
 
 std::uint16_t HttpServer::port() const { return impl_->port; }
+
+HttpCounters HttpServer::counters() const { return impl_->counters; }
 
 std::size_t HttpServer::open_sessions() const {
   return static_cast<std::size_t>(

@@ -145,13 +145,34 @@ class Router {
   std::map<std::string, UpgradeHandler> upgrades_;
 };
 
+// Who gets a connection is decided by server/http_admission.h (which explains the
+// policy); these are its limits.
 struct HttpLimits {
   std::size_t max_body = 1 << 20;       // request bodies above are refused with 413
   std::size_t max_header = 16 << 10;    // request headers above are refused with 431
-  std::size_t max_connections = 256;    // further connections are closed at once
+  std::size_t max_connections = 256;    // open at once, the reserve included (> reserve):
+                                        // past the ordinary slots the oldest connection
+                                        // that is not busy is evicted for a new one
+  std::size_t max_per_peer = 64;        // open at once from one IP address: past it the
+                                        // peer's own oldest idle or reading one is evicted
+  std::size_t reserve = 16;             // slots for when every other connection is busy:
+                                        // such a connection serves only `reserved_for`
+                                        // requests (others get 503), then closes
+  std::vector<std::string> reserved_for = {"POST /api/estop"};  // "METHOD /path"
+  int header_timeout_s = 5;             // a request's header must be whole within this of
+                                        // the accept or of the request's first byte, else
+                                        // the connection is closed unanswered
   int idle_timeout_s = 60;              // an idle keep-alive connection is closed, a
-                                        // stalled write aborted, and an async handler
-                                        // that has not replied by then answered with 500
+                                        // stalled write or body aborted, and an async
+                                        // handler that has not replied by then answered 500
+};
+
+// What the server did with connections so far (HttpServer::counters()).
+struct HttpCounters {
+  std::uint64_t accepted = 0;  // taken, the reserved ones included
+  std::uint64_t reserved = 0;  // taken into the reserve
+  std::uint64_t evicted = 0;   // closed to make room for a newer one
+  std::uint64_t refused = 0;   // answered 503 at once, unread
 };
 
 class HttpServer {
@@ -174,6 +195,7 @@ class HttpServer {
   void stop();  // closes the acceptor and every open session
   std::uint16_t port() const;
   std::size_t open_sessions() const;
+  HttpCounters counters() const;
 
  private:
   struct Impl;

@@ -22,8 +22,6 @@ namespace http = beast::http;
 using tcp = asio::ip::tcp;
 using beast::error_code;
 
-constexpr std::chrono::seconds kLingerMax{2};  // drain time after a closing response
-
 std::string str(beast::string_view s) { return std::string(s.data(), s.size()); }
 
 std::string format_endpoint(const tcp::endpoint& endpoint) {
@@ -97,13 +95,18 @@ http::response<http::empty_body> to_beast_streamed(const HttpResponse& in, unsig
 
 }  // namespace
 
-HttpSession::HttpSession(tcp::socket socket, std::shared_ptr<const SessionContext> context)
+HttpSession::HttpSession(tcp::socket socket, std::shared_ptr<const SessionContext> context,
+                         std::uint64_t id, bool reserved)
     : stream_(std::move(socket)),
       executor_(stream_.get_executor()),
       context_(std::move(context)),
+      id_(id),
+      reserved_(reserved),
       reply_timer_(executor_) {
   error_code ec;
-  remote_ = format_endpoint(stream_.socket().remote_endpoint(ec));
+  const tcp::endpoint remote = stream_.socket().remote_endpoint(ec);
+  remote_ = format_endpoint(remote);
+  peer_ = remote.address().to_string();
 }
 
 void HttpSession::run() { do_read(); }
@@ -118,15 +121,49 @@ std::chrono::seconds HttpSession::idle() const {
   return std::chrono::seconds(context_->limits.idle_timeout_s);
 }
 
+void HttpSession::enter(ConnectionPhase phase) {
+  phase_ = phase;
+  since_ = AdmissionClock::now();
+}
+
+bool HttpSession::reserved_request() const {
+  const auto& message = parser_->get();
+  const std::string_view target(message.target().data(), message.target().size());
+  const std::string request =
+      str(message.method_string()) + " " + std::string(target.substr(0, target.find('?')));
+  const auto& allowed = context_->limits.reserved_for;
+  return std::find(allowed.begin(), allowed.end(), request) != allowed.end();
+}
+
 // ---- reading ------------------------------------------------------------------------
 
+// A new connection reads its first header at once (the accept began its reading phase);
+// a kept-alive one waits, idle, for the next request's first byte, unless the client has
+// already sent it.
 void HttpSession::do_read() {
   const HttpLimits& limits = context_->limits;
   parser_.emplace();
   parser_->body_limit(limits.max_body);
   parser_->header_limit(static_cast<std::uint32_t>(
       std::min<std::size_t>(limits.max_header, std::numeric_limits<std::uint32_t>::max())));
-  stream_.expires_after(idle());
+  if (requests_ == 0) return read_header();
+  if (buffer_.size() > 0) {
+    enter(ConnectionPhase::kReading);
+    return read_header();
+  }
+  enter(ConnectionPhase::kIdle);
+  stream_.expires_at(phase_deadline(context_->admission, phase_, since_));
+  stream_.async_read_some(buffer_.prepare(4096), [self = shared_from_this()](error_code ec, std::size_t n) {
+    if (ec) return self->fail(ec, "read");
+    self->buffer_.commit(n);
+    self->enter(ConnectionPhase::kReading);
+    self->read_header();
+  });
+}
+
+// The whole header within header_timeout of the phase's start, or the connection closes.
+void HttpSession::read_header() {
+  stream_.expires_at(phase_deadline(context_->admission, ConnectionPhase::kReading, since_));
   http::async_read_header(stream_, buffer_, *parser_,
                           beast::bind_front_handler(&HttpSession::on_header, shared_from_this()));
 }
@@ -134,6 +171,10 @@ void HttpSession::do_read() {
 // A client that sent "Expect: 100-continue" waits for the 100 before sending the body.
 void HttpSession::on_header(error_code ec, std::size_t bytes) {
   if (ec) return on_read(ec, bytes);
+  if (reserved_ && !reserved_request())
+    return refuse(503, "the server is busy (every connection is in use); only E-STOP is served "
+                       "now: retry shortly");
+  stream_.expires_after(idle());  // the body
   const auto& message = parser_->get();
   if (message.version() < 11 || parser_->is_done() ||
       !beast::iequals(message[http::field::expect], "100-continue"))
@@ -164,8 +205,9 @@ void HttpSession::on_read(error_code ec, std::size_t) {
   if (ec) return fail(ec, "read");
 
   auto& message = parser_->get();
+  enter(ConnectionPhase::kBusy);
   version_ = message.version();
-  keep_alive_ = message.keep_alive();
+  keep_alive_ = message.keep_alive() && !reserved_;  // a reserved slot serves one request
   if (beast::websocket::is_upgrade(message))
     if (const UpgradeHandler* handler = context_->router.upgrade_for(str(message.target())))
       return upgrade(*handler);
@@ -180,6 +222,7 @@ void HttpSession::on_read(error_code ec, std::size_t) {
 
 // The request could not be read: answer, then close.
 void HttpSession::refuse(int status, const std::string& message) {
+  enter(ConnectionPhase::kBusy);
   version_ = 11;
   keep_alive_ = false;
   write_whole(json_error(status, message));
@@ -352,12 +395,13 @@ void HttpSession::release_generator() {
 // ---- ending -------------------------------------------------------------------------
 
 // After a closing response: half-close, then read and discard what the client still sends
-// until it closes (or kLingerMax), so unread input does not reset the connection before
+// until it closes (or AdmissionLimits::linger), so unread input does not reset the connection before
 // the client has read the response.
 void HttpSession::linger() {
+  enter(ConnectionPhase::kClosing);
   error_code ec;
   stream_.socket().shutdown(tcp::socket::shutdown_send, ec);
-  stream_.expires_after(std::min(kLingerMax, idle()));
+  stream_.expires_at(phase_deadline(context_->admission, phase_, since_));
   drain();
 }
 

@@ -14,6 +14,7 @@
 #include <optional>
 #include <string>
 
+#include "server/http_admission.h"
 #include "server/http_server.h"
 
 namespace testbed::server::detail {
@@ -23,15 +24,21 @@ struct SessionContext {
   Router router;
   HttpLimits limits;
   boost::asio::thread_pool* workers = nullptr;  // runs streamed-body generators if set
+  AdmissionLimits admission;                    // from `limits`
 };
 
 // Lives as long as an operation, timer wait or generator call holds it; everything but
 // the generator call runs on the socket's executor (the io thread).
 class HttpSession : public std::enable_shared_from_this<HttpSession> {
  public:
-  HttpSession(boost::asio::ip::tcp::socket socket, std::shared_ptr<const SessionContext> context);
+  // `reserved`: admitted into the reserve (http_admission.h): serves one request, and only
+  // one of limits.reserved_for; answers any other 503.
+  HttpSession(boost::asio::ip::tcp::socket socket, std::shared_ptr<const SessionContext> context,
+              std::uint64_t id = 0, bool reserved = false);
   void run();    // starts reading requests
   void close();  // pending operations end with operation_aborted; a pending reply is dropped
+  // What the admission policy sees of this connection; valid while the session lives.
+  ConnectionView view() const { return {id_, peer_, phase_, since_, reserved_}; }
 
  private:
   using error_code = boost::system::error_code;
@@ -39,6 +46,7 @@ class HttpSession : public std::enable_shared_from_this<HttpSession> {
 
   // Reading.
   void do_read();
+  void read_header();
   void on_header(error_code ec, std::size_t);
   void read_body();
   void on_read(error_code ec, std::size_t);
@@ -65,11 +73,18 @@ class HttpSession : public std::enable_shared_from_this<HttpSession> {
   void on_drain(error_code ec, std::size_t);
   void fail(error_code ec, const char* what);
   std::chrono::seconds idle() const;
+  void enter(ConnectionPhase phase);
+  bool reserved_request() const;  // the request read is one of limits.reserved_for
 
   boost::beast::tcp_stream stream_;
   const boost::beast::tcp_stream::executor_type executor_;
   std::shared_ptr<const SessionContext> context_;
   std::string remote_;
+  std::string peer_;  // the remote address without the port
+  std::uint64_t id_ = 0;
+  bool reserved_ = false;
+  ConnectionPhase phase_ = ConnectionPhase::kReading;
+  AdmissionClock::time_point since_ = AdmissionClock::now();
   boost::beast::flat_buffer buffer_;
   std::optional<boost::beast::http::request_parser<boost::beast::http::string_body>> parser_;
   boost::beast::http::response<boost::beast::http::empty_body> continue_;  // 100 Continue
