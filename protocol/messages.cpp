@@ -13,7 +13,7 @@ class CheckedReader {
     r_(v);
     if (!std::isfinite(v)) bad_ = true;
   }
-  void operator()(MsgType& v) { enum_in(v, 1, 12); }
+  void operator()(MsgType& v) { enum_in(v, 1, 13); }
   void operator()(PlantKind& v) { enum_in(v, 0, 1); }
   void operator()(Mode& v) { enum_in(v, 0, 6); }
   void operator()(StopReason& v) { enum_in(v, 0, 3); }
@@ -92,6 +92,7 @@ const char* to_string(MsgType t) {
     case MsgType::kState: return "STATE";
     case MsgType::kPing: return "PING";
     case MsgType::kPong: return "PONG";
+    case MsgType::kEstopReport: return "ESTOP_REPORT";
   }
   return "?";
 }
@@ -184,6 +185,7 @@ Decoded decode(std::span<const std::uint8_t> dgram) {
     case MsgType::kState: return decode_body<State>(h, body);
     case MsgType::kPing: return decode_body<Ping>(h, body);
     case MsgType::kPong: return decode_body<Pong>(h, body);
+    case MsgType::kEstopReport: return decode_body<EstopReport>(h, body);
   }
   d.header = h;
   d.error = DecodeError::kUnknownType;

@@ -19,6 +19,9 @@ inline constexpr std::uint8_t kVersion = 1;
 inline constexpr std::size_t kHeaderSize = 24;
 inline constexpr std::size_t kMaxDatagram = 1200;  // never larger: fits any Ethernet MTU
 inline constexpr std::uint32_t kServerId = 0;      // sender id of the server
+// Sender id of an operator's tool (testbed-estop): it sends only ESTOP, to the server or
+// straight to daemons (docs/protocol.md, "E-STOP without HTTP").
+inline constexpr std::uint32_t kOperatorId = 0xFFFF'FFFF;
 inline constexpr std::size_t kNameMax = 32;
 
 using Name = FixedString<kNameMax>;
@@ -36,6 +39,7 @@ enum class MsgType : std::uint8_t {
   kState = 10,
   kPing = 11,
   kPong = 12,
+  kEstopReport = 13,
 };
 const char* to_string(MsgType t);
 
@@ -173,6 +177,20 @@ struct Estop {
   }
 };
 
+// server → the operator's tool that sent it an ESTOP (sender kOperatorId): what came of
+// it. One at once (done 0), one when every daemon has ACKed or its resends gave up (done 1).
+struct EstopReport {
+  static constexpr MsgType kType = MsgType::kEstopReport;
+  std::uint32_t acked_seq = 0;  // header seq of the (first) ESTOP answered
+  std::uint32_t robots = 0;     // daemons the server sent ESTOP to
+  std::uint32_t acked = 0;      // of those, the ones that ACKed it
+  std::uint8_t done = 0;        // 1: final
+  template <class Ar>
+  void fields(Ar& ar) {
+    ar(acked_seq), ar(robots), ar(acked), ar(done);
+  }
+};
+
 enum class AckStatus : std::uint8_t { kOk = 0, kRefused = 1 };
 
 struct Ack {
@@ -269,7 +287,7 @@ struct Pong {
 };
 
 using Message = std::variant<Hello, Welcome, Assign, Start, Stop, Estop, Ack, Reference,
-                             LeaderState, State, Ping, Pong>;
+                             LeaderState, State, Ping, Pong, EstopReport>;
 
 enum class DecodeError {
   kNone = 0,

@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <cstring>
 #include <ctime>
+#include <stdexcept>
 
 #include "protocol/clock.h"
 #include "protocol/robot_params.h"
@@ -52,11 +53,16 @@ RobotDaemon::RobotDaemon(asio::io_context& io, DaemonConfig config, std::unique_
       timer_(io) {
   cfg_.key.reset();  // the signer and the verifier hold it
   socket_.open(cfg_.server.protocol());
-  socket_.bind(udp::endpoint(cfg_.server.address().is_loopback() && cfg_.server.address().is_v4()
-                                 ? asio::ip::address(asio::ip::address_v4::loopback())
-                                 : asio::ip::address(),
-                             0));
+  const udp::endpoint local(cfg_.server.address().is_loopback() && cfg_.server.address().is_v4()
+                                ? asio::ip::address(asio::ip::address_v4::loopback())
+                                : asio::ip::address(),
+                            cfg_.port);
+  boost::system::error_code ec;
+  if (socket_.bind(local, ec); ec)
+    throw std::runtime_error("cannot bind UDP " + local.address().to_string() + ":" +
+                             std::to_string(cfg_.port) + ": " + ec.message());
   socket_.non_blocking(true);
+  port_ = socket_.local_endpoint().port();
 }
 
 RobotDaemon::~RobotDaemon() { stop(); }
@@ -78,6 +84,8 @@ void RobotDaemon::send(const M& msg) {
 }
 
 void RobotDaemon::start() {
+  log("UDP port " + std::to_string(port_) + " (an ESTOP reaches it here: testbed-estop --robot HOST:" +
+      std::to_string(port_) + ")");
   running_ = true;
   control_ = std::thread([this] { control_loop(); });
   receive();
@@ -180,8 +188,9 @@ void RobotDaemon::on_datagram(std::size_t n) {
   // Authentication first: what fails never reaches anything else, whoever sent it.
   std::size_t payload = 0;
   if (!authentic(n, payload)) return;
-  if (rx_from_ != cfg_.server) return ++counters_.rejected, void();
   const protocol::Decoded d = protocol::decode({rx_.data(), payload});
+  if (d.ok() && d.header.sender == protocol::kOperatorId) return on_operator(d);
+  if (rx_from_ != cfg_.server) return ++counters_.rejected, void();
   if (!d.ok() || d.header.sender != protocol::kServerId) return ++counters_.rejected, void();
   const std::uint32_t seq = d.header.seq;
   auto command = [&](Command c) {
@@ -241,6 +250,17 @@ void RobotDaemon::on_datagram(std::size_t n) {
       d.message);
 }
 
+void RobotDaemon::on_operator(const protocol::Decoded& d) {
+  if (!std::holds_alternative<protocol::Estop>(d.message)) return ++counters_.rejected, void();
+  OperatorEstop e;
+  e.seq = d.header.seq;
+  e.addr_len = static_cast<socklen_t>(std::min<std::size_t>(rx_from_.size(), sizeof e.addr));
+  std::memcpy(&e.addr, rx_from_.data(), e.addr_len);
+  if (!operator_estops_.push(e)) return ++counters_.rejected, void();
+  ++counters_.operator_estops;
+  log("ESTOP from an operator at " + rx_from_.address().to_string() + ":" + std::to_string(rx_from_.port()));
+}
+
 void RobotDaemon::publish_drive(const RobotAgent& agent, DriveNote& last) {
   const bool fault = agent.drive_fault();
   const char* why = fault ? agent.drive_fault_reason().c_str() : "";
@@ -260,16 +280,25 @@ void RobotDaemon::control_loop() {
   const auto server = cfg_.server;
   std::array<std::uint8_t, protocol::kMaxDatagram> buf{};
   DriveNote note;
-  auto send_now = [&](const protocol::Message& msg) {
+  auto send_to = [&](const protocol::Message& msg, const sockaddr* to, socklen_t to_len) {
     protocol::Header h;
     h.sender = robot_id_.load();
     h.seq = ++seq_;
     h.send_time_ns = monotonic_ns();
     const std::size_t n = auth_->seal(buf, protocol::encode(h, msg, buf), cfg_.wall_clock());
-    if (n == 0 || ::sendto(fd, buf.data(), n, MSG_DONTWAIT, server.data(), server.size()) < 0)
-      ++counters_.reports_dropped;
+    if (n == 0 || ::sendto(fd, buf.data(), n, MSG_DONTWAIT, to, to_len) < 0) ++counters_.reports_dropped;
   };
+  auto send_now = [&](const protocol::Message& msg) { send_to(msg, server.data(), server.size()); };
   while (running_) {
+    while (auto o = operator_estops_.pop()) {  // applied before anything else this tick
+      Command c;
+      c.kind = CommandKind::kEstop;
+      c.now_ns = monotonic_ns();
+      agent.handle(c);
+      drive_->apply({});
+      send_to(protocol::Ack{protocol::MsgType::kEstop, o->seq, protocol::AckStatus::kOk},
+              reinterpret_cast<const sockaddr*>(&o->addr), o->addr_len);
+    }
     while (auto c = commands_.pop()) {
       c->now_ns = monotonic_ns();
       const bool ok = agent.handle(*c);

@@ -8,6 +8,7 @@
 #include <boost/asio/io_context.hpp>
 #include <boost/asio/ip/udp.hpp>
 #include <array>
+#include <sys/socket.h>
 #include <boost/asio/steady_timer.hpp>
 #include <functional>
 #include <memory>
@@ -29,6 +30,7 @@ namespace testbed::robot {
 struct DaemonConfig {
   std::string name;                              // the agent id it plays
   boost::asio::ip::udp::endpoint server;         // the command server
+  std::uint16_t port = 0;                        // the UDP port to bind; 0: a free one
   protocol::PlantKind plant = protocol::PlantKind::kSim;
   AgentDefaults defaults;
   bool verbose = true;                           // one line per lifecycle event on stderr
@@ -52,6 +54,15 @@ struct DaemonCounters {
   // stale: older than one taken; duplicates: the same one again (input_filter.h).
   std::atomic<std::uint64_t> datagrams_in{0}, rejected{0}, stale{0}, duplicates{0};
   std::atomic<std::uint64_t> reports_dropped{0};
+  std::atomic<std::uint64_t> operator_estops{0};  // ESTOPs taken from an operator's tool
+};
+
+// An ESTOP from an operator's tool (sender protocol::kOperatorId), handed to the control
+// thread, which applies it and ACKs it to `addr`.
+struct OperatorEstop {
+  std::uint32_t seq = 0;  // header seq, for the ACK
+  socklen_t addr_len = 0;
+  sockaddr_storage addr{};
 };
 
 class RobotDaemon {
@@ -65,6 +76,7 @@ class RobotDaemon {
   // Received datagrams by authentication result (counted before the address check).
   protocol::AuthCounts auth_counts() const { return auth_->counts(); }
   bool welcomed() const { return robot_id_.load() != 0; }
+  std::uint16_t port() const { return port_; }  // the UDP port bound (ESTOP reaches it here)
 
  private:
   void send_hello();
@@ -72,6 +84,9 @@ class RobotDaemon {
   void arm_timer();
   void receive();
   void on_datagram(std::size_t n);
+  // An ESTOP from an operator's tool, from any endpoint: the one datagram a daemon takes
+  // from anyone but its server (authenticated like every other one when it has a key).
+  void on_operator(const protocol::Decoded& d);
   // Verifies the datagram of n bytes in rx_ (protocol::DatagramAuth::open), logging a key
   // mismatch once; payload: its header and body.
   bool authentic(std::size_t n, std::size_t& payload);
@@ -90,10 +105,12 @@ class RobotDaemon {
   boost::asio::steady_timer timer_;
   std::array<std::uint8_t, 2048> rx_{};
   boost::asio::ip::udp::endpoint rx_from_;
+  std::uint16_t port_ = 0;
 
   // Shared between the threads (lock-free).
   SeqlockBox<InputSample> reference_, leader_;  // the newest REFERENCE, LEADER_STATE
   SpscQueue<Command, 64> commands_;
+  SpscQueue<OperatorEstop, 16> operator_estops_;
   std::atomic<std::uint32_t> seq_{0};
   std::atomic<std::uint32_t> robot_id_{0};
   std::atomic<std::int64_t> rtt_ns_{0}, offset_ns_{0};

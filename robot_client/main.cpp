@@ -25,7 +25,7 @@ using namespace testbed;
 constexpr const char* kUsage =
     "usage: testbed-robot --name NAME --server HOST:PORT [--plant sim|hardware:serial:PATH[,baud=N]]\n"
     "                     [--robot agent1|agent2|FILE.json] [--control-rate HZ] [--report-rate HZ]\n"
-    "                     [--key FILE]\n"
+    "                     [--key FILE] [--port N]\n"
     "       testbed-robot --fleet N --name-prefix P --server HOST:PORT [...]\n"
     "  Runs one robot daemon (or N simulated ones named P1..PN) against the command server.\n"
     "  --plant hardware:serial:PATH drives a motor board on the serial port PATH (default\n"
@@ -33,13 +33,16 @@ constexpr const char* kUsage =
     "  torque_per_count and max_torque.\n"
     "  --key FILE: the lab key, as the server's (readable by its owner only): every UDP\n"
     "  datagram is signed and verified (docs/protocol.md, Authentication).\n"
+    "  --port N: the UDP port the daemon binds (with --fleet, N..N+count-1), where\n"
+    "  testbed-estop --robot HOST:N reaches it even with the server gone; default a free\n"
+    "  port, printed at start (\"UDP port N\").\n"
     "  Defaults: --plant sim --robot agent1 --control-rate 100 --report-rate 50.\n"
     "  Exit codes: 0 stopped by SIGINT/SIGTERM, 1 runtime failure, 2 bad usage.\n";
 
 struct Options {
   std::string name, prefix, server, plant = "sim", robot = "agent1";
   std::string key;  // --key FILE; empty: none
-  int control_rate = 100, report_rate = 50, fleet = 0;
+  int control_rate = 100, report_rate = 50, fleet = 0, port = 0;
   bool quiet = false;
 };
 
@@ -73,6 +76,7 @@ Options parse(int argc, char** argv) {
     else if (a == "--fleet") o.fleet = to_int(a, value(), 1, 1000);
     else if (a == "--name-prefix") o.prefix = value();
     else if (a == "--key") o.key = value();
+    else if (a == "--port") o.port = to_int(a, value(), 0, 65535);
     else if (a == "--quiet") o.quiet = true;
     else if (a == "-h" || a == "--help") throw UsageError("");
     else throw UsageError("unknown option '" + a + "'");
@@ -81,6 +85,8 @@ Options parse(int argc, char** argv) {
   if (o.fleet == 0 && o.name.empty()) throw UsageError("--name NAME is required (or --fleet N --name-prefix P)");
   if (o.fleet > 0 && o.prefix.empty()) throw UsageError("--fleet needs --name-prefix");
   if (o.fleet > 0 && o.plant != "sim") throw UsageError("--fleet runs simulated robots only");
+  if (o.port > 0 && o.port + std::max(o.fleet, 1) - 1 > 65535)
+    throw UsageError("--port " + std::to_string(o.port) + ": the fleet's ports would pass 65535");
   if (o.report_rate > o.control_rate) throw UsageError("--report-rate cannot exceed --control-rate");
   return o;
 }
@@ -178,6 +184,7 @@ int main(int argc, char** argv) {
       robot::DaemonConfig cfg;
       cfg.name = n;
       cfg.server = server;
+      if (o.port > 0) cfg.port = static_cast<std::uint16_t>(o.port + static_cast<int>(daemons.size()));
       cfg.defaults = {params, o.control_rate, o.report_rate};
       cfg.verbose = !o.quiet && o.fleet <= 8;
       cfg.key = key;

@@ -13,6 +13,7 @@ add_library(server_lib
   hub_records.cpp
   leader_policy.cpp
   hub_policy.cpp
+  hub_estop.cpp
   hub_snapshot.cpp
   api.cpp
   store_api.cpp
@@ -32,3 +33,7 @@ target_link_libraries(testbed-server PRIVATE server_lib)
 target_compile_definitions(testbed-server PRIVATE
   TESTBED_WEB_DIR="${PROJECT_SOURCE_DIR}/web"
   TESTBED_SCENARIO_DIR="${PROJECT_SOURCE_DIR}/scenarios")
+
+# E-STOP without HTTP, over UDP to the server or straight to daemons (docs/protocol.md).
+add_executable(testbed-estop estop_main.cpp)
+target_link_libraries(testbed-estop PRIVATE protocol Boost::boost Boost::system)

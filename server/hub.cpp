@@ -109,6 +109,8 @@ json Hub::udp_report() const {
 void Hub::on_datagram(const udp::endpoint& from, std::span<const std::uint8_t> d, std::int64_t now) {
   const protocol::Decoded m = protocol::decode(d);
   if (!m.ok()) return ++rejected_, void();
+  if (std::holds_alternative<protocol::Estop>(m.message) && m.header.sender == protocol::kOperatorId)
+    return on_estop_request(from, m.header.seq);  // from testbed-estop (hub_estop.cpp)
   if (const auto* h = std::get_if<protocol::Hello>(&m.message))
     return on_hello(*h, from, now, m.header.seq);
   RobotLink* link = registry_.by_id(m.header.sender);
@@ -518,20 +520,6 @@ ApiReply Hub::stop_experiment(int id) {
     return error(409, "experiment " + std::to_string(id) + " is already " + to_string(e->status()));
   end(*e, ExperimentStatus::kStopped, "request");
   return {200, e->to_json(monotonic_ns())};
-}
-
-ApiReply Hub::estop() {
-  int n = 0;
-  for (RobotLink* l : registry_.all()) {
-    send_reliable(l->id, protocol::Estop{});
-    ++n;
-  }
-  if (Experiment* e = active()) {
-    event(e, "", "estop", {{"robots", n}});
-    end(*e, ExperimentStatus::kStopped, "estop");
-  }
-  event(nullptr, "", "estop", {{"robots", n}});
-  return {200, {{"estop", true}, {"robots", n}}};
 }
 
 ApiReply Hub::experiment(int id) const {

@@ -61,7 +61,9 @@ class Hub {
   bool has_experiment(int id) const { return find(id) != nullptr; }
   ApiReply start_experiment(int id);
   ApiReply stop_experiment(int id);
-  ApiReply estop();
+  // E-STOPs every daemon (resent until each ACKs) and stops the active experiment;
+  // {"estop": true, "robots": n}. hub_estop.cpp, with the UDP path below.
+  ApiReply estop(const std::string& source = "http");
   ApiReply experiment(int id) const;
   ApiReply experiments() const;
 
@@ -98,6 +100,15 @@ class Hub {
   // sample but neither replaces the newer state nor is relayed.
   void on_state(RobotLink& link, std::uint32_t seq, const protocol::State& s, bool newest);
   void on_ack(RobotLink& link, const protocol::Ack& a);
+  // E-STOP without HTTP (hub_estop.cpp): an ESTOP from an operator's tool (sender
+  // protocol::kOperatorId, any endpoint; signed when the lab has a key) E-STOPs every
+  // daemon as estop() does, and is answered with ESTOP_REPORTs (docs/protocol.md).
+  struct EstopRound;
+  struct EstopRequest;
+  void on_estop_request(const boost::asio::ip::udp::endpoint& from, std::uint32_t seq);
+  // Starts a round (or joins the one under way); `done(robots, acked)` when it ends.
+  int estop_all(const std::string& source, std::function<void(int robots, int acked)> done);
+  void finish_estop(const std::shared_ptr<EstopRound>& round);
   void housekeeping();
   void poll_shutdown();
   void bind_and_assign(Experiment& e);
@@ -141,6 +152,8 @@ class Hub {
   std::int64_t reference_seq_ = 0;
   std::map<std::uint32_t, std::pair<double, std::uint32_t>> overrun_events_;  // robot → (t, total)
   std::function<void(const nlohmann::json&)> event_hook_;
+  std::shared_ptr<EstopRound> estop_round_;               // the round under way, if any
+  std::vector<std::shared_ptr<EstopRequest>> estop_requests_;  // recent UDP requests
   std::function<void()> shutdown_done_;
   std::int64_t shutdown_deadline_ns_ = 0;
 };

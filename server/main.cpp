@@ -6,6 +6,7 @@
 #include <charconv>
 #include <cstdio>
 #include <filesystem>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <string>
@@ -51,6 +52,9 @@ constexpr const char* kUsage =
     "  --key FILE: the lab key (readable by its owner only, at least 32 bytes): every UDP\n"
     "  datagram is signed and verified (docs/protocol.md, Authentication). Without it the\n"
     "  server binds only loopback addresses.\n"
+    "  Signals: SIGUSR1 E-STOPs every daemon (as POST /api/estop) and goes on serving;\n"
+    "  SIGINT/SIGTERM stop the running experiment (a controlled STOP, not an E-STOP), wait up\n"
+    "  to 1 s for the daemons' ACKs, then exit. testbed-estop E-STOPs over UDP, without HTTP.\n"
     "  Exit codes: 0 stopped by SIGINT/SIGTERM, 1 runtime failure, 2 bad usage.\n";
 
 struct Options {
@@ -252,10 +256,21 @@ int main(int argc, char** argv) {
     if (r.status >= 300) std::fprintf(stderr, "testbed-server: --run: %s\n", r.body.dump().c_str());
   }
 
+  // SIGUSR1: E-STOP, as POST /api/estop (for a lab whose HTTP is unreachable).
+  asio::signal_set estop_signal(io, SIGUSR1);
+  std::function<void()> wait_estop = [&] {
+    estop_signal.async_wait([&](const boost::system::error_code& ec, int) {
+      if (ec) return;
+      hub->estop("SIGUSR1");
+      wait_estop();
+    });
+  };
+  wait_estop();
   asio::signal_set signals(io, SIGINT, SIGTERM);
   signals.async_wait([&](const boost::system::error_code& ec, int) {
     if (ec) return;
     hub->shutdown([&] {
+      estop_signal.cancel();
       http->stop();
       telemetry->stop();
       io.stop();

@@ -17,7 +17,7 @@ function(testbed_add_tests folder label libs)
     target_compile_definitions(${target} PRIVATE
       TESTBED_SOURCE_DIR="${PROJECT_SOURCE_DIR}" TESTBED_BINARY_DIR="${CMAKE_BINARY_DIR}")
     set_target_properties(${target} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
-    foreach(tool testbed-sim testbed-server testbed-robot testbed-db testbed-board-emu testbed-netem)
+    foreach(tool testbed-sim testbed-server testbed-robot testbed-db testbed-board-emu testbed-netem testbed-estop)
       if(TARGET ${tool})
         add_dependencies(${target} ${tool})
       endif()

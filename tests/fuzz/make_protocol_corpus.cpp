@@ -160,5 +160,6 @@ int main(int argc, char** argv) {
   failed += write(dir, "11_ping", header(3, 14), Ping{7});
   failed +=
       write(dir, "12_pong", header(kServerId, 15), Pong{7, 1'234'567'890'123, 1'234'567'990'123});
+  failed += write(dir, "13_estop_report", header(kServerId, 16), EstopReport{7, 4, 3, 1});
   return failed == 0 ? 0 : 1;
 }

@@ -41,7 +41,7 @@ TEST(FuzzRegression, EveryProtocolFindingIsHandled) {
 // and the seeds need regenerating (tests/fuzz/make_protocol_corpus.cpp).
 TEST(FuzzRegression, ProtocolSeedsDecodeAsTheirNamesSay) {
   const auto files = files_in("tests/fuzz/corpus/protocol");
-  std::vector<bool> seen(13, false);
+  std::vector<bool> seen(14, false);
   for (const fs::path& p : files) {
     const auto data = bytes_of(p);
     EXPECT_EQ(fuzz::check_datagram(data), "") << p;
@@ -55,7 +55,7 @@ TEST(FuzzRegression, ProtocolSeedsDecodeAsTheirNamesSay) {
     EXPECT_EQ(static_cast<int>(d.header.type), number) << p;
     seen[static_cast<std::size_t>(number)] = true;
   }
-  for (int t = 1; t <= 12; ++t)
+  for (int t = 1; t <= 13; ++t)
     EXPECT_TRUE(seen[static_cast<std::size_t>(t)]) << "no seed of type " << t;
 }
 

@@ -154,7 +154,7 @@ DecodeError decode_error(const Bytes& d) { return decode(d).error; }
 // ---- Every message type ----
 
 using AllMessages = ::testing::Types<Hello, Welcome, Assign, Start, Stop, Estop, Ack, Reference,
-                                     LeaderState, State, Ping, Pong>;
+                                     LeaderState, State, Ping, Pong, EstopReport>;
 struct TypeName {
   template <class M>
   static std::string GetName(int) {
@@ -280,6 +280,7 @@ TEST(BodySize, EmptyNames) {
   EXPECT_EQ(body_size(State{}), 195u);
   EXPECT_EQ(body_size(Ping{}), 4u);
   EXPECT_EQ(body_size(Pong{}), 20u);
+  EXPECT_EQ(body_size(EstopReport{}), 13u);
 }
 
 TEST(BodySize, LongestNamesAndTheyRoundTrip) {
@@ -357,7 +358,7 @@ TEST(Decode, RejectsWrongVersion) {
 }
 
 TEST(Decode, RejectsUnknownType) {
-  for (const std::uint8_t type : {0, 13, 14, 255}) {
+  for (const std::uint8_t type : {0, 14, 15, 255}) {
     Bytes d = encoded(Ping{1});
     d[3] = type;
     const Decoded out = decode(d);
@@ -416,7 +417,7 @@ TEST(Decode, RejectsOutOfRangeEnums) {
        [](const Message& m) { return int(std::get<Hello>(m).plant); }},
       {"Welcome.status", Welcome{}, 4, 0, 2,
        [](const Message& m) { return int(std::get<Welcome>(m).status); }},
-      {"Ack.acked_type", Ack{}, 0, 1, 12,
+      {"Ack.acked_type", Ack{}, 0, 1, 13,
        [](const Message& m) { return int(std::get<Ack>(m).acked_type); }},
       {"Ack.status", Ack{}, 5, 0, 1,
        [](const Message& m) { return int(std::get<Ack>(m).status); }},
@@ -505,7 +506,7 @@ std::vector<Bytes> valid_datagrams() {
 
 std::vector<Bytes> all_valid_datagrams() {
   return valid_datagrams<Hello, Welcome, Assign, Start, Stop, Estop, Ack, Reference, LeaderState,
-                         State, Ping, Pong>();
+                         State, Ping, Pong, EstopReport>();
 }
 
 TEST(Random, RandomBytesNeverCrashAndDecodedOnesReencode) {
