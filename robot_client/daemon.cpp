@@ -32,11 +32,14 @@ void sleep_until(std::int64_t deadline_ns) {
 }
 
 // Zero torque once per control period until `deadline`, then sleeps to it: a motor board's
-// command watchdog stays fed while the loop waits for an experiment's time 0.
-void hold_until(Drive& drive, std::int64_t deadline, std::int64_t period) {
+// command watchdog stays fed while the loop waits for an experiment's time 0. `each` runs
+// every period too (an operator's ESTOP is taken and ACKed meanwhile).
+template <class Each>
+void hold_until(Drive& drive, std::int64_t deadline, std::int64_t period, Each each) {
   for (std::int64_t t = monotonic_ns() + period; t < deadline; t += period) {
     sleep_until(t);
     drive.apply({});
+    each();
   }
   sleep_until(deadline);
 }
@@ -289,8 +292,8 @@ void RobotDaemon::control_loop() {
     if (n == 0 || ::sendto(fd, buf.data(), n, MSG_DONTWAIT, to, to_len) < 0) ++counters_.reports_dropped;
   };
   auto send_now = [&](const protocol::Message& msg) { send_to(msg, server.data(), server.size()); };
-  while (running_) {
-    while (auto o = operator_estops_.pop()) {  // applied before anything else this tick
+  auto take_operator_estops = [&] {
+    while (auto o = operator_estops_.pop()) {
       Command c;
       c.kind = CommandKind::kEstop;
       c.now_ns = monotonic_ns();
@@ -299,6 +302,9 @@ void RobotDaemon::control_loop() {
       send_to(protocol::Ack{protocol::MsgType::kEstop, o->seq, protocol::AckStatus::kOk},
               reinterpret_cast<const sockaddr*>(&o->addr), o->addr_len);
     }
+  };
+  while (running_) {
+    take_operator_estops();  // before anything else this tick
     while (auto c = commands_.pop()) {
       c->now_ns = monotonic_ns();
       const bool ok = agent.handle(*c);
@@ -310,7 +316,7 @@ void RobotDaemon::control_loop() {
       period = static_cast<std::int64_t>(1e9 / (agent.control_rate() * agent.time_scale()));
       if (ok && c->kind == CommandKind::kStart) {
         next = agent.tick_deadline_ns();  // tick 0 at experiment time 0, or the tick due now
-        hold_until(*drive_, next, period);
+        hold_until(*drive_, next, period, take_operator_estops);
       }
     }
     agent.set_clock(rtt_ns_.load(), offset_ns_.load());

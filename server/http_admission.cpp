@@ -9,14 +9,16 @@ namespace {
 
 bool evictable(ConnectionPhase p) { return p != ConnectionPhase::kBusy; }
 
-// The connection to evict among those `pick` selects: overdue first, then closing ones
-// (already answered), then the one whose phase began first. Nullptr if none may go.
+// The connection to evict among those `pick` selects: an ordinary one before a reserved
+// one (the new connection takes the victim's slot, and an ordinary slot serves anything),
+// then overdue first, then closing ones (already answered), then the one whose phase
+// began first. Nullptr if none may go.
 template <class Pick>
 const ConnectionView* victim(const AdmissionLimits& limits, AdmissionClock::time_point now,
                              std::span<const ConnectionView> open, Pick pick) {
   const ConnectionView* best = nullptr;
   auto rank = [&](const ConnectionView& c) {
-    return std::make_tuple(now < phase_deadline(limits, c.phase, c.since),
+    return std::make_tuple(c.reserved, now < phase_deadline(limits, c.phase, c.since),
                            c.phase != ConnectionPhase::kClosing, c.since, c.id);
   };
   for (const ConnectionView& c : open) {

@@ -10,9 +10,9 @@
 //   idle or reading connection makes room (a client's new connection wins over its stale
 //   ones), and only if all of them are busy is it refused.
 // - When the ordinary slots (max_connections − reserve) are taken, the oldest connection
-//   that is not busy (idle, reading, or closing; overdue ones first) is evicted for the
-//   new one; only busy connections (a handler running, a response being written) are
-//   never evicted.
+//   that is not busy (idle, reading, or closing; ordinary before reserved, then overdue
+//   ones first) is evicted for the new one, which takes its slot; busy connections (a
+//   handler running, a response being written) are never evicted.
 // - If every connection is busy, up to `reserve` more are admitted into the reserve: their
 //   request is read, and only a reserved request (POST /api/estop) is served; any other is
 //   answered 503. Past that the connection is refused (503, unread).

@@ -127,6 +127,18 @@ TEST(HttpAdmission, AFullTableOfBusyConnectionsLeavesTheReserveThenRefuses) {
   EXPECT_STREQ(a.reason, "full");
 }
 
+TEST(HttpAdmission, AnOrdinaryVictimGoesBeforeAReservedOneSoTheNewConnectionServesAnything) {
+  AdmissionLimits l = small();
+  Table t;
+  for (int i = 0; i < 7; ++i) t.add("10.0.0." + std::to_string(i), Phase::kBusy, kT0);
+  t.add("10.0.1.1", Phase::kIdle, kT0 - 1s);                   // ordinary, idle
+  t.add("10.0.1.2", Phase::kClosing, kT0 - 10s, /*reserved=*/true);  // reserved, overdue
+  const Admission a = t.admit(l, kT0, "10.0.2.1");
+  ASSERT_TRUE(a.evict);
+  EXPECT_EQ(*a.evict, 8u);
+  EXPECT_FALSE(a.reserved);
+}
+
 // The attack of issue 12.5: 300 clients from one address trickle their header a byte per
 // second, reconnecting at once when closed; an E-STOP from the same address arrives
 // meanwhile. At every accept the table stays within the limits and the E-STOP gets in.
