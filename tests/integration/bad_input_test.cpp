@@ -27,7 +27,7 @@ using namespace std::chrono_literals;
 
 constexpr std::size_t kMaxBody = 1 << 20;     // HttpLimits::max_body of testbed-server
 constexpr std::size_t kMaxHeader = 16 << 10;  // HttpLimits::max_header
-constexpr std::size_t kMaxConnections = 256;  // HttpLimits::max_connections
+constexpr std::size_t kMaxPerPeer = 64;       // HttpLimits::max_per_peer
 
 // One connection that writes raw bytes and reads one response (hang guard on both).
 struct Raw {
@@ -271,32 +271,25 @@ TEST_F(BadInput, GarbageRequestsAre400) {
   }
 }
 
-TEST_F(BadInput, ConnectionsPastTheCapAreClosedAndTheServerRecovers) {
+TEST_F(BadInput, ConnectionsPastThePerPeerLimitEvictTheOldestIdleAndTheServerRecovers) {
   std::vector<std::unique_ptr<Raw>> open;
-  // Each connection made a request and got its answer, so the server holds all of them
-  // (the fixture's server has no other connection open: each request before closed its own).
-  for (std::size_t i = 0; i < kMaxConnections; ++i) {
+  // Each connection makes a request and gets its answer, then stays open, idle: past the
+  // 64 one address may hold, each new one is served and the oldest idle one closed.
+  const std::size_t n = kMaxPerPeer + 16;
+  for (std::size_t i = 0; i < n; ++i) {
     open.push_back(std::make_unique<Raw>(port()));
     ASSERT_FALSE(open.back()->write(request("GET", "/api/robots", "")));
     bhttp::response<bhttp::string_body> res;
     ASSERT_FALSE(open.back()->read(res)) << "connection " << i + 1 << " was not served";
   }
-  Raw past(port());  // one more: closed at once, unanswered
-  past.write(request("GET", "/api/robots", ""));
-  bhttp::response<bhttp::string_body> res;
-  EXPECT_TRUE(past.read(res)) << "a connection past the cap was served";
-  ASSERT_FALSE(open.front()->write(request("GET", "/api/robots", "")));
-  EXPECT_FALSE(open.front()->read(res)) << "an open connection stopped being served";
+  for (std::size_t i = 0; i < n; ++i) {
+    open[i]->write(request("GET", "/api/robots", ""));  // may fail: closed by the server
+    bhttp::response<bhttp::string_body> res;
+    const bool served = !open[i]->read(res);
+    EXPECT_EQ(served, i >= n - kMaxPerPeer) << "connection " << i + 1 << " of " << n;
+  }
   open.clear();  // the server sees the closes and frees the slots
-  EXPECT_TRUE(eventually(
-      [&] {
-        try {
-          return http(port(), "GET", "/api/robots").status == 200;
-        } catch (const std::exception&) {  // still over the cap: closed at once
-          return false;
-        }
-      },
-      10s));
+  EXPECT_TRUE(eventually([&] { return http(port(), "GET", "/api/robots").status == 200; }, 10s));
 }
 
 TEST_F(BadInput, GarbageDatagramsAreDroppedAndDaemonsStillJoin) {

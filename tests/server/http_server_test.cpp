@@ -163,20 +163,94 @@ TEST_F(HttpServerTest, BadPercentEscapeIs400) {
   expect_still_serving();
 }
 
-TEST_F(HttpServerTest, ConnectionsAboveTheCapAreClosed) {
+// The admission policy itself: http_admission_test.cpp. Here, that the server carries it out.
+TEST_F(HttpServerTest, AtTheCapTheOldestIdleConnectionMakesRoom) {
   HttpLimits limits;
   limits.max_connections = 2;
+  limits.reserve = 0;
   start(limits);
-  std::optional<Client> first(port());
+  Client first(port());
+  ASSERT_EQ(first.get("/api/ping").res.result_int(), 200u);  // both sessions now exist, idle
   Client second(port());
-  ASSERT_EQ(first->get("/api/ping").res.result_int(), 200u);  // both sessions now exist
   ASSERT_EQ(second.get("/api/ping").res.result_int(), 200u);
   Client third(port());
-  const Reply refused = third.get("/api/ping");
-  EXPECT_TRUE(closed_by_server(refused.ec)) << refused.ec.message();
-  first.reset();  // frees a slot once the server sees the close
-  ASSERT_TRUE(wait_for_open_sessions(1));
+  const Reply served = third.get("/api/ping");
+  ASSERT_FALSE(served.ec) << served.ec.message();
+  EXPECT_EQ(served.res.result_int(), 200u);
+  EXPECT_TRUE(closed_by_server(first.read().ec)) << "the oldest idle one was not evicted";
+  EXPECT_EQ(second.get("/api/ping").res.result_int(), 200u);
+  EXPECT_EQ(on_io_thread([this] { return server_->counters().evicted; }), 1u);
+}
+
+TEST_F(HttpServerTest, WhenEveryConnectionIsBusyOnlyEstopIsServedFromTheReserve) {
+  HttpLimits limits;
+  limits.max_connections = 3;
+  limits.reserve = 1;
+  start(limits);
+  Client busy1(port()), busy2(port());
+  ASSERT_FALSE(busy1.write_raw("GET /api/held HTTP/1.1\r\nHost: x\r\n\r\n"));
+  HttpReply held1 = take_held();
+  ASSERT_FALSE(busy2.write_raw("GET /api/held HTTP/1.1\r\nHost: x\r\n\r\n"));
+  HttpReply held2 = take_held();  // both ordinary slots busy, never evicted
+  Client other(port());
+  const Reply refused = other.get("/api/ping");
+  ASSERT_FALSE(refused.ec) << refused.ec.message();
+  EXPECT_EQ(refused.res.result_int(), 503u);
+  EXPECT_TRUE(refused.body().contains("error"));
+  EXPECT_TRUE(closed_by_server(other.read().ec));
+  Client estop(port());
+  const Reply r = estop.send(http::verb::post, "/api/estop");
+  ASSERT_FALSE(r.ec) << r.ec.message();
+  EXPECT_EQ(r.res.result_int(), 200u);
+  EXPECT_EQ(r.body(), json({{"estop", true}}));
+  EXPECT_FALSE(r.res.keep_alive()) << "a reserved slot serves one request";
+  held1(json_response(200, {{"held", 1}}));
+  held2(json_response(200, {{"held", 2}}));
+  EXPECT_EQ(busy1.read().res.result_int(), 200u);
+  EXPECT_EQ(busy2.read().res.result_int(), 200u);
+  const HttpCounters c = on_io_thread([this] { return server_->counters(); });
+  EXPECT_EQ(c.reserved, 2u);
+  EXPECT_EQ(c.refused, 0u);
+}
+
+TEST_F(HttpServerTest, PastTheReserveAConnectionIs503Unread) {
+  HttpLimits limits;
+  limits.max_connections = 2;
+  limits.reserve = 1;
+  limits.reserved_for = {"POST /api/estop", "GET /api/held"};  // so a reserved one stays busy
+  start(limits);
+  Client ordinary(port());
+  ASSERT_FALSE(ordinary.write_raw("GET /api/held HTTP/1.1\r\nHost: x\r\n\r\n"));
+  HttpReply held1 = take_held();
+  Client reserved(port());  // connected once the first is busy: else it would evict it
+  ASSERT_FALSE(reserved.write_raw("GET /api/held HTTP/1.1\r\nHost: x\r\n\r\n"));
+  HttpReply held2 = take_held();  // every connection busy, the reserve used
+  Client third(port());
+  const Reply refused = third.read();  // answered at once, before any request
+  ASSERT_FALSE(refused.ec) << refused.ec.message();
+  EXPECT_EQ(refused.res.result_int(), 503u);
+  EXPECT_EQ(refused.header(http::field::retry_after), "1");
+  EXPECT_TRUE(refused.body().contains("error"));
+  held1(json_response(200, {{"held", 1}}));
+  held2(json_response(200, {{"held", 2}}));
+  EXPECT_EQ(ordinary.read().res.result_int(), 200u);
+  EXPECT_EQ(reserved.read().res.result_int(), 200u);
+  EXPECT_EQ(on_io_thread([this] { return server_->counters().refused; }), 1u);
   expect_still_serving();
+}
+
+TEST_F(HttpServerTest, AHeaderTrickledSlowerThanTheHeaderTimeoutIsClosed) {
+  HttpLimits limits;
+  limits.header_timeout_s = 1;  // the idle timeout stays 60 s, past the hang guard
+  start(limits);
+  Client slow(port());
+  ASSERT_FALSE(slow.write_raw("GET /api/ping HTTP/1.1\r\nHost: x\r\nX-Slow: a"));
+  EXPECT_TRUE(closed_by_server(slow.read().ec)) << "a header still incomplete was kept";
+  // A kept-alive connection waits for its next request the idle timeout, not the header's:
+  // its next request, sent whole, is served.
+  Client kept(port());
+  ASSERT_EQ(kept.get("/api/ping").res.result_int(), 200u);
+  EXPECT_EQ(kept.get("/api/ping").res.result_int(), 200u);
 }
 
 TEST_F(HttpServerTest, IdleConnectionIsClosedAfterTheTimeout) {
@@ -259,6 +333,12 @@ TEST(HttpServerLimitsTest, RejectsZeroLimits) {
   HttpLimits no_timeout;
   no_timeout.idle_timeout_s = 0;
   EXPECT_THROW(HttpServer(io, any, Router{}, no_timeout), std::invalid_argument);
+  HttpLimits no_header_timeout;
+  no_header_timeout.header_timeout_s = 0;
+  EXPECT_THROW(HttpServer(io, any, Router{}, no_header_timeout), std::invalid_argument);
+  HttpLimits all_reserve;
+  all_reserve.max_connections = 16;  // reserve 16: no ordinary slot left
+  EXPECT_THROW(HttpServer(io, any, Router{}, all_reserve), std::invalid_argument);
 }
 
 }  // namespace

@@ -207,7 +207,8 @@ class HttpServerTest : public ::testing::Test {
   }
 
   // GET /api/async/{id}: replies from the replier thread. GET /api/held: keeps the reply
-  // for the test. GET /api/async-throw: throws before replying. GET /api/stream?size=&
+  // for the test. POST /api/estop: 200 (the HttpLimits::reserved_for default). GET
+  // /api/async-throw: throws before replying. GET /api/stream?size=&
   // chunk=&throw_at=: a generated body in pieces; its second call yields an empty piece and
   // its call number throw_at (1-based) throws.
   void add_fixture_routes(Router& router) {
@@ -221,6 +222,7 @@ class HttpServerTest : public ::testing::Test {
       held_ = std::move(reply);
       changed_.notify_all();
     });
+    router.add("POST", "/api/estop", [](const HttpRequest&) { return json_response(200, {{"estop", true}}); });
     router.add_async("GET", "/api/async-throw",
                      [](HttpRequest, HttpReply) { throw std::runtime_error("async boom"); });
     router.add("GET", "/api/stream", [this](const HttpRequest& r) {
