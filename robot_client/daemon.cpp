@@ -87,8 +87,8 @@ void RobotDaemon::send(const M& msg) {
 }
 
 void RobotDaemon::start() {
-  log("UDP port " + std::to_string(port_) + " (an ESTOP reaches it here: testbed-estop --robot HOST:" +
-      std::to_string(port_) + ")");
+  log("UDP port " + std::to_string(port_) +
+      " (an ESTOP reaches it here: testbed-estop --robot HOST:" + std::to_string(port_) + ")");
   running_ = true;
   control_ = std::thread([this] { control_loop(); });
   receive();
@@ -261,7 +261,8 @@ void RobotDaemon::on_operator(const protocol::Decoded& d) {
   std::memcpy(&e.addr, rx_from_.data(), e.addr_len);
   if (!operator_estops_.push(e)) return ++counters_.rejected, void();
   ++counters_.operator_estops;
-  log("ESTOP from an operator at " + rx_from_.address().to_string() + ":" + std::to_string(rx_from_.port()));
+  log("ESTOP from an operator at " + rx_from_.address().to_string() + ":" +
+      std::to_string(rx_from_.port()));
 }
 
 void RobotDaemon::publish_drive(const RobotAgent& agent, DriveNote& last) {
@@ -289,7 +290,8 @@ void RobotDaemon::control_loop() {
     h.seq = ++seq_;
     h.send_time_ns = monotonic_ns();
     const std::size_t n = auth_->seal(buf, protocol::encode(h, msg, buf), cfg_.wall_clock());
-    if (n == 0 || ::sendto(fd, buf.data(), n, MSG_DONTWAIT, to, to_len) < 0) ++counters_.reports_dropped;
+    if (n == 0 || ::sendto(fd, buf.data(), n, MSG_DONTWAIT, to, to_len) < 0)
+      ++counters_.reports_dropped;
   };
   auto send_now = [&](const protocol::Message& msg) { send_to(msg, server.data(), server.size()); };
   auto take_operator_estops = [&] {

@@ -4,11 +4,12 @@
 // system call besides sleeping is a non-blocking sendto of its STATE reports.
 #pragma once
 
+#include <sys/socket.h>
+
+#include <array>
 #include <atomic>
 #include <boost/asio/io_context.hpp>
 #include <boost/asio/ip/udp.hpp>
-#include <array>
-#include <sys/socket.h>
 #include <boost/asio/steady_timer.hpp>
 #include <functional>
 #include <memory>

@@ -23,8 +23,10 @@ namespace asio = boost::asio;
 using namespace testbed;
 
 constexpr const char* kUsage =
-    "usage: testbed-robot --name NAME --server HOST:PORT [--plant sim|hardware:serial:PATH[,baud=N]]\n"
-    "                     [--robot agent1|agent2|FILE.json] [--control-rate HZ] [--report-rate HZ]\n"
+    "usage: testbed-robot --name NAME --server HOST:PORT [--plant "
+    "sim|hardware:serial:PATH[,baud=N]]\n"
+    "                     [--robot agent1|agent2|FILE.json] [--control-rate HZ] [--report-rate "
+    "HZ]\n"
     "                     [--key FILE] [--port N]\n"
     "       testbed-robot --fleet N --name-prefix P --server HOST:PORT [...]\n"
     "  Runs one robot daemon (or N simulated ones named P1..PN) against the command server.\n"
@@ -76,7 +78,8 @@ Options parse(int argc, char** argv) {
     else if (a == "--fleet") o.fleet = to_int(a, value(), 1, 1000);
     else if (a == "--name-prefix") o.prefix = value();
     else if (a == "--key") o.key = value();
-    else if (a == "--port") o.port = to_int(a, value(), 0, 65535);
+    else if (a == "--port")
+      o.port = to_int(a, value(), 0, 65535);
     else if (a == "--quiet") o.quiet = true;
     else if (a == "-h" || a == "--help") throw UsageError("");
     else throw UsageError("unknown option '" + a + "'");
@@ -184,7 +187,8 @@ int main(int argc, char** argv) {
       robot::DaemonConfig cfg;
       cfg.name = n;
       cfg.server = server;
-      if (o.port > 0) cfg.port = static_cast<std::uint16_t>(o.port + static_cast<int>(daemons.size()));
+      if (o.port > 0)
+        cfg.port = static_cast<std::uint16_t>(o.port + static_cast<int>(daemons.size()));
       cfg.defaults = {params, o.control_rate, o.report_rate};
       cfg.verbose = !o.quiet && o.fleet <= 8;
       cfg.key = key;

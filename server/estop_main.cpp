@@ -4,12 +4,12 @@
 // until answered; docs/protocol.md, "E-STOP without HTTP".
 #include <poll.h>
 
+#include <array>
 #include <boost/asio/io_context.hpp>
 #include <boost/asio/ip/udp.hpp>
-#include <array>
 #include <charconv>
-#include <memory>
 #include <cstdio>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
@@ -75,7 +75,8 @@ Options parse(int argc, char** argv) {
     } else if (a == "--timeout") {
       const std::string v = value();
       const auto r = std::from_chars(v.data(), v.data() + v.size(), o.timeout);
-      if (r.ec != std::errc() || r.ptr != v.data() + v.size() || !(o.timeout >= 0.1 && o.timeout <= 60))
+      if (r.ec != std::errc() || r.ptr != v.data() + v.size() ||
+          !(o.timeout >= 0.1 && o.timeout <= 60))
         throw UsageError("--timeout: expected seconds in [0.1, 60] (got '" + v + "')");
     } else if (a == "--quiet") {
       o.quiet = true;
@@ -125,7 +126,8 @@ constexpr std::int64_t kResendAnsweredNs = 500'000'000;
 class Estopper {
  public:
   Estopper(asio::io_context& io, std::vector<Target> targets, std::optional<protocol::AuthKey> key)
-      : socket_(io), targets_(std::move(targets)),
+      : socket_(io),
+        targets_(std::move(targets)),
         auth_(key ? std::make_unique<protocol::DatagramAuth>(std::move(*key))
                   : std::make_unique<protocol::DatagramAuth>()) {
     socket_.open(udp::v4());
@@ -164,7 +166,8 @@ class Estopper {
     h.sender = protocol::kOperatorId;
     h.seq = ++seq_;
     h.send_time_ns = protocol::monotonic_ns();
-    const std::size_t n = auth_->seal(buf, protocol::encode(h, protocol::Estop{}, buf), protocol::wall_ns());
+    const std::size_t n =
+        auth_->seal(buf, protocol::encode(h, protocol::Estop{}, buf), protocol::wall_ns());
     boost::system::error_code ec;
     if (n) socket_.send_to(asio::buffer(buf.data(), n), t.endpoint, 0, ec);
   }
@@ -211,7 +214,9 @@ int main(int argc, char** argv) {
   try {
     o = parse(argc, argv);
     if (!o.key.empty()) key = protocol::load_key_file(o.key);
-    if (o.server) targets.push_back({true, *o.server, resolve(io, "--server", *o.server), false, false, {}, 0, 0});
+    if (o.server)
+      targets.push_back(
+          {true, *o.server, resolve(io, "--server", *o.server), false, false, {}, 0, 0});
     for (const std::string& r : o.robots)
       targets.push_back({false, r, resolve(io, "--robot", r), false, false, {}, 0, 0});
   } catch (const UsageError& e) {
@@ -248,15 +253,15 @@ int main(int argc, char** argv) {
                    all ? "" : "; the others may still move: check them");
     } else if (t.is_server) {
       ok = false;
-      std::fprintf(stderr,
-                   "testbed-estop: server %s: %s within %.1f s%s\n", t.name.c_str(),
+      std::fprintf(stderr, "testbed-estop: server %s: %s within %.1f s%s\n", t.name.c_str(),
                    t.answered ? "the daemons' acknowledgements not all in" : "no answer", o.timeout,
                    t.answered ? ""
                    : keyed    ? " (not running there, or its --key differs)"
                               : " (not running there, or it has a --key: give it with --key)");
     } else if (t.done) {
       ++estopped;
-      if (!o.quiet) std::printf("testbed-estop: robot %s: estopped (%.0f ms)\n", t.name.c_str(), ms);
+      if (!o.quiet)
+        std::printf("testbed-estop: robot %s: estopped (%.0f ms)\n", t.name.c_str(), ms);
     } else {
       ok = false;
       std::fprintf(stderr, "testbed-estop: robot %s: no answer within %.1f s%s\n", t.name.c_str(),
@@ -267,7 +272,8 @@ int main(int argc, char** argv) {
   }
   const protocol::AuthCounts c = estopper->counts();
   if (c[protocol::AuthResult::kNoKey] > 0)
-    std::fprintf(stderr, "testbed-estop: %llu answers were signed and dropped: give the lab's --key\n",
+    std::fprintf(stderr,
+                 "testbed-estop: %llu answers were signed and dropped: give the lab's --key\n",
                  static_cast<unsigned long long>(c[protocol::AuthResult::kNoKey]));
   std::printf("testbed-estop: %lld robot%s estopped\n", estopped, estopped == 1 ? "" : "s");
   return ok ? 0 : 1;

@@ -46,10 +46,14 @@ Admission refuse(const char* reason) {
 
 const char* to_string(ConnectionPhase p) {
   switch (p) {
-    case ConnectionPhase::kReading: return "reading";
-    case ConnectionPhase::kIdle: return "idle";
-    case ConnectionPhase::kBusy: return "busy";
-    case ConnectionPhase::kClosing: return "closing";
+    case ConnectionPhase::kReading:
+      return "reading";
+    case ConnectionPhase::kIdle:
+      return "idle";
+    case ConnectionPhase::kBusy:
+      return "busy";
+    case ConnectionPhase::kClosing:
+      return "closing";
   }
   return "?";
 }
@@ -57,10 +61,13 @@ const char* to_string(ConnectionPhase p) {
 AdmissionClock::time_point phase_deadline(const AdmissionLimits& limits, ConnectionPhase phase,
                                           AdmissionClock::time_point since) {
   switch (phase) {
-    case ConnectionPhase::kReading: return since + limits.header_timeout;
-    case ConnectionPhase::kClosing: return since + limits.linger;
+    case ConnectionPhase::kReading:
+      return since + limits.header_timeout;
+    case ConnectionPhase::kClosing:
+      return since + limits.linger;
     case ConnectionPhase::kIdle:
-    case ConnectionPhase::kBusy: break;
+    case ConnectionPhase::kBusy:
+      break;
   }
   return since + limits.idle_timeout;
 }
@@ -81,7 +88,8 @@ Admission admit(const AdmissionLimits& limits, AdmissionClock::time_point now,
     return reserve_free ? accept(nullptr, true) : refuse("peer_limit");
   }
   if (ordinary + limits.reserve < limits.max_connections) return accept(nullptr, false);
-  if (const ConnectionView* v = victim(limits, now, open, [](const ConnectionView&) { return true; }))
+  if (const ConnectionView* v =
+          victim(limits, now, open, [](const ConnectionView&) { return true; }))
     return accept(v, false);
   return reserve_free ? accept(nullptr, true) : refuse("full");
 }

@@ -40,11 +40,11 @@ const char* to_string(ConnectionPhase p);
 
 struct ConnectionView {
   std::uint64_t id = 0;
-  std::string_view peer;                // the peer's IP address (no port)
+  std::string_view peer;  // the peer's IP address (no port)
   ConnectionPhase phase = ConnectionPhase::kReading;
-  AdmissionClock::time_point since{};   // when this phase began (kReading: the accept, or
-                                        // the first byte of this request)
-  bool reserved = false;                // admitted into the reserve
+  AdmissionClock::time_point since{};  // when this phase began (kReading: the accept, or
+                                       // the first byte of this request)
+  bool reserved = false;               // admitted into the reserve
 };
 
 struct AdmissionLimits {

@@ -309,12 +309,13 @@ struct HttpServer::Impl : std::enable_shared_from_this<HttpServer::Impl> {
 
   // 503 at once, without reading the request (a fresh socket's buffer takes it whole).
   static void refuse(tcp::socket& socket, const char* reason) {
-    const std::string body = std::string(R"({"error":"too many connections ()") + reason +
-                             R"(): retry shortly"})";
+    const std::string body =
+        std::string(R"({"error":"too many connections ()") + reason + R"(): retry shortly"})";
     const std::string response =
         "HTTP/1.1 503 Service Unavailable\r\nServer: testbed-server\r\n"
         "Content-Type: application/json\r\nCache-Control: no-store\r\nRetry-After: 1\r\n"
-        "Connection: close\r\nContent-Length: " + std::to_string(body.size()) + "\r\n\r\n" + body;
+        "Connection: close\r\nContent-Length: " +
+        std::to_string(body.size()) + "\r\n\r\n" + body;
     error_code ec;
     socket.non_blocking(true, ec);
     socket.write_some(asio::buffer(response), ec);
@@ -357,7 +358,8 @@ HttpServer::HttpServer(asio::io_context& io, const tcp::endpoint& endpoint, cons
   admission.reserve = limits.reserve;
   admission.header_timeout = std::chrono::seconds(limits.header_timeout_s);
   admission.idle_timeout = std::chrono::seconds(limits.idle_timeout_s);
-  admission.linger = std::min<std::chrono::milliseconds>(std::chrono::seconds(2), admission.idle_timeout);
+  admission.linger =
+      std::min<std::chrono::milliseconds>(std::chrono::seconds(2), admission.idle_timeout);
   auto context =
       std::make_shared<const SessionContext>(SessionContext{router, limits, workers, admission});
   impl_ = std::make_shared<Impl>(io, endpoint, std::move(context));

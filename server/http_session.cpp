@@ -153,12 +153,13 @@ void HttpSession::do_read() {
   }
   enter(ConnectionPhase::kIdle);
   stream_.expires_at(phase_deadline(context_->admission, phase_, since_));
-  stream_.async_read_some(buffer_.prepare(4096), [self = shared_from_this()](error_code ec, std::size_t n) {
-    if (ec) return self->fail(ec, "read");
-    self->buffer_.commit(n);
-    self->enter(ConnectionPhase::kReading);
-    self->read_header();
-  });
+  stream_.async_read_some(buffer_.prepare(4096),
+                          [self = shared_from_this()](error_code ec, std::size_t n) {
+                            if (ec) return self->fail(ec, "read");
+                            self->buffer_.commit(n);
+                            self->enter(ConnectionPhase::kReading);
+                            self->read_header();
+                          });
 }
 
 // The whole header within header_timeout of the phase's start, or the connection closes.
@@ -172,8 +173,9 @@ void HttpSession::read_header() {
 void HttpSession::on_header(error_code ec, std::size_t bytes) {
   if (ec) return on_read(ec, bytes);
   if (reserved_ && !reserved_request())
-    return refuse(503, "the server is busy (every connection is in use); only E-STOP is served "
-                       "now: retry shortly");
+    return refuse(503,
+                  "the server is busy (every connection is in use); only E-STOP is served "
+                  "now: retry shortly");
   stream_.expires_after(idle());  // the body
   const auto& message = parser_->get();
   if (message.version() < 11 || parser_->is_done() ||
@@ -395,8 +397,8 @@ void HttpSession::release_generator() {
 // ---- ending -------------------------------------------------------------------------
 
 // After a closing response: half-close, then read and discard what the client still sends
-// until it closes (or AdmissionLimits::linger), so unread input does not reset the connection before
-// the client has read the response.
+// until it closes (or AdmissionLimits::linger), so unread input does not reset the connection
+// before the client has read the response.
 void HttpSession::linger() {
   enter(ConnectionPhase::kClosing);
   error_code ec;

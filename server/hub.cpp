@@ -109,7 +109,8 @@ json Hub::udp_report() const {
 void Hub::on_datagram(const udp::endpoint& from, std::span<const std::uint8_t> d, std::int64_t now) {
   const protocol::Decoded m = protocol::decode(d);
   if (!m.ok()) return ++rejected_, void();
-  if (std::holds_alternative<protocol::Estop>(m.message) && m.header.sender == protocol::kOperatorId)
+  if (std::holds_alternative<protocol::Estop>(m.message) &&
+      m.header.sender == protocol::kOperatorId)
     return on_estop_request(from, m.header.seq);  // from testbed-estop (hub_estop.cpp)
   if (const auto* h = std::get_if<protocol::Hello>(&m.message))
     return on_hello(*h, from, now, m.header.seq);

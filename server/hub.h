@@ -152,7 +152,7 @@ class Hub {
   std::int64_t reference_seq_ = 0;
   std::map<std::uint32_t, std::pair<double, std::uint32_t>> overrun_events_;  // robot → (t, total)
   std::function<void(const nlohmann::json&)> event_hook_;
-  std::shared_ptr<EstopRound> estop_round_;               // the round under way, if any
+  std::shared_ptr<EstopRound> estop_round_;                    // the round under way, if any
   std::vector<std::shared_ptr<EstopRequest>> estop_requests_;  // recent UDP requests
   std::function<void()> shutdown_done_;
   std::int64_t shutdown_deadline_ns_ = 0;

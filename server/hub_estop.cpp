@@ -80,7 +80,8 @@ void Hub::finish_estop(const std::shared_ptr<EstopRound>& round) {
   round->deadline.cancel();
   if (estop_round_ == round) estop_round_.reset();
   if (round->acked < round->robots)
-    event(nullptr, "", "estop_unacknowledged", {{"robots", round->robots}, {"acked", round->acked}});
+    event(nullptr, "", "estop_unacknowledged",
+          {{"robots", round->robots}, {"acked", round->acked}});
   for (auto& w : std::exchange(round->waiters, {})) w(round->robots, round->acked);
 }
 
@@ -96,7 +97,8 @@ void Hub::on_estop_request(const udp::endpoint& from, std::uint32_t seq) {
   request->from = from;
   request->report.acked_seq = seq;
   estop_requests_.push_back(request);
-  const std::string source = "udp " + from.address().to_string() + ":" + std::to_string(from.port());
+  const std::string source =
+      "udp " + from.address().to_string() + ":" + std::to_string(from.port());
   const auto weak = std::weak_ptr<EstopRequest>(request);
   const int n = estop_all(source, [this, weak](int robots, int acked) {
     const auto r = weak.lock();

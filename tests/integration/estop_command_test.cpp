@@ -1,9 +1,8 @@
 // E-STOP without HTTP (issue 12, item 5): testbed-estop through the server's UDP (signed
 // with the lab key), straight to the daemons once the server is killed, and SIGUSR1 to the
 // server; each time every daemon of a running pentagon ends up estopped.
-#include <sys/stat.h>
-
 #include <gtest/gtest.h>
+#include <sys/stat.h>
 
 #include <boost/asio/ip/udp.hpp>
 #include <chrono>
@@ -52,10 +51,12 @@ void start_pentagon(Testbed& tb, const std::vector<std::string>& server_args,
   args.insert(args.end(), {"--run", file});
   tb.start_server(args);
   for (const auto& a : kAgents) tb.start_daemon(a, daemon_args);
-  ASSERT_TRUE(eventually([&] { return tb.get("/api/experiments/1").body["status"] == "running"; }, 30s))
+  ASSERT_TRUE(
+      eventually([&] { return tb.get("/api/experiments/1").body["status"] == "running"; }, 30s))
       << tb.server().err();
   // Moving: an estop later is a change.
-  ASSERT_TRUE(eventually([&] { return tb.get("/api/experiments/1").body["t"].get<double>() > 2.0; }, 30s));
+  ASSERT_TRUE(
+      eventually([&] { return tb.get("/api/experiments/1").body["t"].get<double>() > 2.0; }, 30s));
 }
 
 // Runs testbed-estop to its exit (hang guard); returns its exit code, `out` and `err` its output.
@@ -84,23 +85,27 @@ TEST(EstopCommand, ThroughTheServerSignedWithTheLabKeyEveryDaemonIsEstopped) {
 
   // Unsigned, to a lab with a key: dropped, and the command says so and fails.
   std::string out, err;
-  EXPECT_EQ(run_estop(tb, {"--server", server, "--timeout", "0.5"}, out, err, "estop_unsigned"), 1) << out << err;
+  EXPECT_EQ(run_estop(tb, {"--server", server, "--timeout", "0.5"}, out, err, "estop_unsigned"), 1)
+      << out << err;
   EXPECT_NE(err.find("no answer"), std::string::npos) << err;
   EXPECT_NE(err.find("--key"), std::string::npos) << err;
   EXPECT_EQ(tb.get("/api/experiments/1").body["status"], "running");
 
   const auto t0 = std::chrono::steady_clock::now();
-  ASSERT_EQ(run_estop(tb, {"--server", server, "--key", key}, out, err, "estop_signed"), 0) << out << err;
-  const double command_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  ASSERT_EQ(run_estop(tb, {"--server", server, "--key", key}, out, err, "estop_signed"), 0)
+      << out << err;
+  const double command_ms =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   EXPECT_NE(out.find("4 of 4 robots acknowledged"), std::string::npos) << out;
   EXPECT_NE(out.find("4 robots estopped"), std::string::npos) << out;
   ASSERT_TRUE(eventually([&] { return all_estopped(tb); }, 10s)) << tb.get("/api/robots").text;
   const json e = tb.get("/api/experiments/1").body;
   EXPECT_EQ(e["status"], "stopped");
   EXPECT_EQ(e["stop_reason"], "estop");
-  std::printf("testbed-estop --server (signed): every ESTOP acknowledged %.0f ms after sending; "
-              "command ran %.0f ms (process start included)\n",
-              reported_ms(out), command_ms);
+  std::printf(
+      "testbed-estop --server (signed): every ESTOP acknowledged %.0f ms after sending; "
+      "command ran %.0f ms (process start included)\n",
+      reported_ms(out), command_ms);
 }
 
 TEST(EstopCommand, WithTheServerKilledTheDaemonsStopOnADirectEstop) {
@@ -118,12 +123,16 @@ TEST(EstopCommand, WithTheServerKilledTheDaemonsStopOnADirectEstop) {
   }
   const std::string file = tb.write_scenario("pentagon.json", pentagon(600));
   tb.start_server({"--run", file});
-  for (std::size_t i = 0; i < kAgents.size(); ++i) tb.start_daemon(kAgents[i], {"--port", ports[i]});
-  ASSERT_TRUE(eventually([&] { return tb.get("/api/experiments/1").body["status"] == "running"; }, 30s))
+  for (std::size_t i = 0; i < kAgents.size(); ++i)
+    tb.start_daemon(kAgents[i], {"--port", ports[i]});
+  ASSERT_TRUE(
+      eventually([&] { return tb.get("/api/experiments/1").body["status"] == "running"; }, 30s))
       << tb.server().err();
   for (std::size_t i = 0; i < kAgents.size(); ++i)
-    EXPECT_NE(tb.daemons()[i]->err().find("UDP port " + ports[i]), std::string::npos) << tb.daemons()[i]->err();
-  ASSERT_TRUE(eventually([&] { return tb.get("/api/experiments/1").body["t"].get<double>() > 2.0; }, 30s));
+    EXPECT_NE(tb.daemons()[i]->err().find("UDP port " + ports[i]), std::string::npos)
+        << tb.daemons()[i]->err();
+  ASSERT_TRUE(
+      eventually([&] { return tb.get("/api/experiments/1").body["t"].get<double>() > 2.0; }, 30s));
 
   tb.server().kill_now();
   std::string list;
@@ -131,17 +140,21 @@ TEST(EstopCommand, WithTheServerKilledTheDaemonsStopOnADirectEstop) {
   std::string out, err;
   const auto t0 = std::chrono::steady_clock::now();
   ASSERT_EQ(run_estop(tb, {"--robot", list}, out, err, "estop_direct"), 0) << out << err;
-  const double command_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  const double command_ms =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   EXPECT_NE(out.find("4 robots estopped"), std::string::npos) << out;
   for (auto& d : tb.daemons())
-    EXPECT_TRUE(eventually([&] { return d->err().find("mode estopped (estop)") != std::string::npos; }, 10s))
+    EXPECT_TRUE(eventually(
+        [&] { return d->err().find("mode estopped (estop)") != std::string::npos; }, 10s))
         << d->err();
-  std::printf("testbed-estop --robot x4, server killed: first ACK %.0f ms after sending; command ran %.0f ms\n",
-              reported_ms(out), command_ms);
+  std::printf(
+      "testbed-estop --robot x4, server killed: first ACK %.0f ms after sending; command ran %.0f "
+      "ms\n",
+      reported_ms(out), command_ms);
 
   // Nothing there: no answer, a clear line, exit 1.
-  EXPECT_EQ(run_estop(tb, {"--robot", "127.0.0.1:" + ports[0] + ",127.0.0.1:1", "--timeout", "0.5"}, out, err,
-                      "estop_nobody"),
+  EXPECT_EQ(run_estop(tb, {"--robot", "127.0.0.1:" + ports[0] + ",127.0.0.1:1", "--timeout", "0.5"},
+                      out, err, "estop_nobody"),
             1);
   EXPECT_NE(err.find("robot 127.0.0.1:1: no answer"), std::string::npos) << err;
   std::string usage_err;
@@ -156,7 +169,8 @@ TEST(EstopCommand, Sigusr1EstopsEveryDaemonAndTheServerGoesOn) {
   ASSERT_TRUE(eventually([&] { return all_estopped(tb); }, 10s)) << tb.server().err();
   EXPECT_EQ(tb.get("/api/experiments/1").body["stop_reason"], "estop");
   EXPECT_TRUE(tb.server().running());
-  EXPECT_NE(tb.server().err().find("\"source\":\"SIGUSR1\""), std::string::npos) << tb.server().err();
+  EXPECT_NE(tb.server().err().find("\"source\":\"SIGUSR1\""), std::string::npos)
+      << tb.server().err();
 }
 
 }  // namespace

@@ -119,7 +119,8 @@ TEST(HttpFlood, EstopAndTheApiAnswerWhile300SlowClientsHoldConnections) {
   const std::string file = tb.write_scenario("pentagon.json", pentagon(600));
   tb.start_server({"--run", file});
   for (const auto& a : kAgents) tb.start_daemon(a);
-  ASSERT_TRUE(eventually([&] { return tb.get("/api/experiments/1").body["status"] == "running"; }, 30s))
+  ASSERT_TRUE(
+      eventually([&] { return tb.get("/api/experiments/1").body["status"] == "running"; }, 30s))
       << tb.server().err();
 
   // 300 slow clients, more than the 256-connection cap, each a byte per second; two
@@ -138,26 +139,31 @@ TEST(HttpFlood, EstopAndTheApiAnswerWhile300SlowClientsHoldConnections) {
   ASSERT_EQ(estop.status, 200) << "POST /api/estop unanswered under the flood: " << estop.text;
   EXPECT_EQ(estop.body["robots"], 4);
   std::chrono::steady_clock::time_point all_estopped{};
-  EXPECT_TRUE(eventually([&] {
-    const HttpResult r = try_http(tb.http_port(), "GET", "/api/robots");
-    if (r.status != 200) return false;
-    for (const auto& a : kAgents) {
-      const json rb = robot(r.body, a);
-      if (rb.is_null() || rb["state"].is_null() || rb["state"]["mode"] != "estopped") return false;
-    }
-    all_estopped = std::chrono::steady_clock::now();
-    return true;
-  }, 20s)) << "not every daemon reports estopped";
+  EXPECT_TRUE(eventually(
+      [&] {
+        const HttpResult r = try_http(tb.http_port(), "GET", "/api/robots");
+        if (r.status != 200) return false;
+        for (const auto& a : kAgents) {
+          const json rb = robot(r.body, a);
+          if (rb.is_null() || rb["state"].is_null() || rb["state"]["mode"] != "estopped")
+            return false;
+        }
+        all_estopped = std::chrono::steady_clock::now();
+        return true;
+      },
+      20s))
+      << "not every daemon reports estopped";
   const json e = try_http(tb.http_port(), "GET", "/api/experiments/1").body;
   EXPECT_EQ(e["status"], "stopped");
   EXPECT_EQ(e["stop_reason"], "estop");
-  std::printf("flood: %d rounds of 300 slow clients, %llu connections closed by the server and reopened, "
-              "%llu open; POST /api/estop answered in %.1f ms, all 4 estopped (as the API shows) "
-              "%.1f ms after the POST\n",
-              slow.rounds(), static_cast<unsigned long long>(slow.reopened()),
-              static_cast<unsigned long long>(slow.open()),
-              std::chrono::duration<double, std::milli>(answered - t0).count(),
-              std::chrono::duration<double, std::milli>(all_estopped - t0).count());
+  std::printf(
+      "flood: %d rounds of 300 slow clients, %llu connections closed by the server and reopened, "
+      "%llu open; POST /api/estop answered in %.1f ms, all 4 estopped (as the API shows) "
+      "%.1f ms after the POST\n",
+      slow.rounds(), static_cast<unsigned long long>(slow.reopened()),
+      static_cast<unsigned long long>(slow.open()),
+      std::chrono::duration<double, std::milli>(answered - t0).count(),
+      std::chrono::duration<double, std::milli>(all_estopped - t0).count());
 }
 
 }  // namespace

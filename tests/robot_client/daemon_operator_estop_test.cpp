@@ -41,19 +41,21 @@ Bytes sign(Bytes d) {
 
 // A socket that decodes what it receives (signed or not: the trailer is ignored).
 struct Peer {
-  explicit Peer(asio::io_context& io) : socket(io, udp::endpoint(asio::ip::make_address("127.0.0.1"), 0)) {
+  explicit Peer(asio::io_context& io)
+      : socket(io, udp::endpoint(asio::ip::make_address("127.0.0.1"), 0)) {
     receive();
   }
   void receive() {
-    socket.async_receive_from(asio::buffer(rx), from, [this](boost::system::error_code ec, std::size_t n) {
-      if (ec) return;
-      const protocol::Decoded d = protocol::decode({rx.data(), n});
-      if (!d.ok() && n > protocol::kTrailerSize)
-        got.push_back(protocol::decode({rx.data(), n - protocol::kTrailerSize}));
-      else
-        got.push_back(d);
-      receive();
-    });
+    socket.async_receive_from(
+        asio::buffer(rx), from, [this](boost::system::error_code ec, std::size_t n) {
+          if (ec) return;
+          const protocol::Decoded d = protocol::decode({rx.data(), n});
+          if (!d.ok() && n > protocol::kTrailerSize)
+            got.push_back(protocol::decode({rx.data(), n - protocol::kTrailerSize}));
+          else
+            got.push_back(d);
+          receive();
+        });
   }
   template <class M>
   std::vector<M> all() const {
@@ -78,7 +80,8 @@ class DaemonOperatorEstop : public ::testing::Test {
     cfg.defaults = {params, 100, 50};
     cfg.verbose = false;
     if (keyed) cfg.key = lab_key();
-    daemon_ = std::make_unique<RobotDaemon>(io_, cfg, std::make_unique<SimDrive>(SimSetup{params, {}, std::nullopt}));
+    daemon_ = std::make_unique<RobotDaemon>(
+        io_, cfg, std::make_unique<SimDrive>(SimSetup{params, {}, std::nullopt}));
     daemon_->start();
     at_ = udp::endpoint(asio::ip::make_address("127.0.0.1"), daemon_->port());
   }
@@ -107,8 +110,10 @@ class DaemonOperatorEstop : public ::testing::Test {
 TEST_F(DaemonOperatorEstop, AnEstopFromTheOperatorIsAckedToItAndStopsTheRobot) {
   make_daemon(false);
   ASSERT_TRUE(reports(protocol::Mode::kIdle));
-  tool_.socket.send_to(asio::buffer(protocol::datagram_of(protocol::Estop{}, protocol::kOperatorId, 41)), at_);
-  ASSERT_TRUE(run_until([&] { return !tool_.all<protocol::Ack>().empty(); })) << "no ACK to the operator";
+  tool_.socket.send_to(
+      asio::buffer(protocol::datagram_of(protocol::Estop{}, protocol::kOperatorId, 41)), at_);
+  ASSERT_TRUE(run_until([&] { return !tool_.all<protocol::Ack>().empty(); }))
+      << "no ACK to the operator";
   const protocol::Ack ack = tool_.all<protocol::Ack>().front();
   EXPECT_EQ(ack.acked_type, protocol::MsgType::kEstop);
   EXPECT_EQ(ack.acked_seq, 41u);
@@ -122,10 +127,13 @@ TEST_F(DaemonOperatorEstop, OnlyAnEstopIsTakenFromAnotherSender) {
   make_daemon(false);
   ASSERT_TRUE(reports(protocol::Mode::kIdle));
   const std::uint64_t before = daemon_->counters().datagrams_in.load();
-  tool_.socket.send_to(asio::buffer(protocol::datagram_of(protocol::Stop{1}, protocol::kOperatorId, 1)), at_);
-  tool_.socket.send_to(asio::buffer(protocol::datagram_of(protocol::Assign{}, protocol::kOperatorId, 2)), at_);
+  tool_.socket.send_to(
+      asio::buffer(protocol::datagram_of(protocol::Stop{1}, protocol::kOperatorId, 1)), at_);
+  tool_.socket.send_to(
+      asio::buffer(protocol::datagram_of(protocol::Assign{}, protocol::kOperatorId, 2)), at_);
   // ESTOP claiming to be the server, from another address: not the operator's, not taken.
-  tool_.socket.send_to(asio::buffer(protocol::datagram_of(protocol::Estop{}, protocol::kServerId, 3)), at_);
+  tool_.socket.send_to(
+      asio::buffer(protocol::datagram_of(protocol::Estop{}, protocol::kServerId, 3)), at_);
   ASSERT_TRUE(run_until([&] { return daemon_->counters().datagrams_in.load() >= before + 3; }));
   EXPECT_EQ(daemon_->counters().rejected.load(), 3u);
   io_.run_for(100ms);
@@ -138,9 +146,11 @@ TEST_F(DaemonOperatorEstop, WithAKeyOnlyASignedEstopCounts) {
   make_daemon(true);
   const Bytes unsigned_estop = protocol::datagram_of(protocol::Estop{}, protocol::kOperatorId, 5);
   tool_.socket.send_to(asio::buffer(unsigned_estop), at_);
-  ASSERT_TRUE(run_until([&] { return daemon_->auth_counts()[protocol::AuthResult::kUnsigned] >= 1; }));
+  ASSERT_TRUE(
+      run_until([&] { return daemon_->auth_counts()[protocol::AuthResult::kUnsigned] >= 1; }));
   EXPECT_EQ(daemon_->counters().operator_estops.load(), 0u);
-  tool_.socket.send_to(asio::buffer(sign(protocol::datagram_of(protocol::Estop{}, protocol::kOperatorId, 6))), at_);
+  tool_.socket.send_to(
+      asio::buffer(sign(protocol::datagram_of(protocol::Estop{}, protocol::kOperatorId, 6))), at_);
   ASSERT_TRUE(run_until([&] { return !tool_.all<protocol::Ack>().empty(); }));
   EXPECT_EQ(tool_.all<protocol::Ack>().front().acked_seq, 6u);
   EXPECT_EQ(daemon_->counters().operator_estops.load(), 1u);

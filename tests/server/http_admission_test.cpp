@@ -17,12 +17,14 @@ const AdmissionClock::time_point kT0{1000s};  // the fake clock's start
 struct Table {
   std::vector<std::string> peers;  // owns the strings the views point into
   std::vector<ConnectionView> open;
-  void add(const std::string& peer, Phase phase, AdmissionClock::time_point since, bool reserved = false) {
+  void add(const std::string& peer, Phase phase, AdmissionClock::time_point since,
+           bool reserved = false) {
     peers.reserve(1024);  // the views keep pointing at the strings
     peers.push_back(peer);
     open.push_back({open.size() + 1, peers.back(), phase, since, reserved});
   }
-  Admission admit(const AdmissionLimits& l, AdmissionClock::time_point now, const std::string& peer) const {
+  Admission admit(const AdmissionLimits& l, AdmissionClock::time_point now,
+                  const std::string& peer) const {
     return server::admit(l, now, peer, open);
   }
 };
@@ -50,7 +52,7 @@ TEST(HttpAdmission, APeerAtItsLimitEvictsItsOwnOldestSlowConnection) {
   t.add("127.0.0.1", Phase::kReading, kT0 + 1s);  // the oldest
   t.add("127.0.0.1", Phase::kBusy, kT0);          // older, but busy
   t.add("127.0.0.1", Phase::kReading, kT0 + 3s);
-  t.add("10.0.0.5", Phase::kIdle, kT0 - 50s);     // another peer's: not touched
+  t.add("10.0.0.5", Phase::kIdle, kT0 - 50s);  // another peer's: not touched
   const Admission a = t.admit(small(), kT0 + 4s, "127.0.0.1");
   ASSERT_TRUE(a.accepted());
   ASSERT_TRUE(a.evict);
@@ -75,7 +77,8 @@ TEST(HttpAdmission, AFullTableEvictsTheOldestNotBusyConnectionOfAnyPeer) {
   Table t;  // 8 ordinary slots (10 − reserve 2), from 4 peers
   for (int p = 0; p < 4; ++p) {
     t.add("10.0.0." + std::to_string(p), Phase::kBusy, kT0 - 100s);
-    t.add("10.0.0." + std::to_string(p), p == 2 ? Phase::kIdle : Phase::kReading, kT0 + std::chrono::seconds(p));
+    t.add("10.0.0." + std::to_string(p), p == 2 ? Phase::kIdle : Phase::kReading,
+          kT0 + std::chrono::seconds(p));
   }
   const Admission a = t.admit(small(), kT0 + 4s, "10.0.0.9");
   ASSERT_TRUE(a.accepted());
@@ -88,15 +91,15 @@ TEST(HttpAdmission, OverdueAndClosingConnectionsGoBeforeOlderLiveOnes) {
   AdmissionLimits l = small();
   Table t;
   for (int i = 0; i < 6; ++i) t.add("10.0.0." + std::to_string(i), Phase::kBusy, kT0);
-  t.add("10.0.1.1", Phase::kIdle, kT0 - 30s);       // idle 30 s: within idle_timeout
-  t.add("10.0.1.2", Phase::kReading, kT0 - 6s);     // header 6 s: past header_timeout
+  t.add("10.0.1.1", Phase::kIdle, kT0 - 30s);    // idle 30 s: within idle_timeout
+  t.add("10.0.1.2", Phase::kReading, kT0 - 6s);  // header 6 s: past header_timeout
   Admission a = t.admit(l, kT0, "10.0.2.1");
   ASSERT_TRUE(a.evict);
   EXPECT_EQ(*a.evict, 8u);  // overdue first, though younger
   t.open.back().phase = Phase::kReading;
-  t.open.back().since = kT0 - 1s;                   // no longer overdue
+  t.open.back().since = kT0 - 1s;  // no longer overdue
   t.open[6].phase = Phase::kClosing;
-  t.open[6].since = kT0 - 1s;                       // answered, draining
+  t.open[6].since = kT0 - 1s;  // answered, draining
   a = t.admit(l, kT0, "10.0.2.1");
   ASSERT_TRUE(a.evict);
   EXPECT_EQ(*a.evict, 7u);
@@ -131,7 +134,7 @@ TEST(HttpAdmission, AnOrdinaryVictimGoesBeforeAReservedOneSoTheNewConnectionServ
   AdmissionLimits l = small();
   Table t;
   for (int i = 0; i < 7; ++i) t.add("10.0.0." + std::to_string(i), Phase::kBusy, kT0);
-  t.add("10.0.1.1", Phase::kIdle, kT0 - 1s);                   // ordinary, idle
+  t.add("10.0.1.1", Phase::kIdle, kT0 - 1s);                         // ordinary, idle
   t.add("10.0.1.2", Phase::kClosing, kT0 - 10s, /*reserved=*/true);  // reserved, overdue
   const Admission a = t.admit(l, kT0, "10.0.2.1");
   ASSERT_TRUE(a.evict);

@@ -222,7 +222,9 @@ class HttpServerTest : public ::testing::Test {
       held_ = std::move(reply);
       changed_.notify_all();
     });
-    router.add("POST", "/api/estop", [](const HttpRequest&) { return json_response(200, {{"estop", true}}); });
+    router.add("POST", "/api/estop", [](const HttpRequest&) {
+      return json_response(200, {{"estop", true}});
+    });
     router.add_async("GET", "/api/async-throw",
                      [](HttpRequest, HttpReply) { throw std::runtime_error("async boom"); });
     router.add("GET", "/api/stream", [this](const HttpRequest& r) {

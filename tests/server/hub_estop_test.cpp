@@ -28,7 +28,8 @@ constexpr auto kHangGuard = 10s;  // only there so a broken hub cannot hang ctes
 class HubEstop : public ::testing::Test {
  protected:
   struct Peer {
-    explicit Peer(asio::io_context& io) : socket(io, udp::endpoint(asio::ip::make_address("127.0.0.1"), 0)) {}
+    explicit Peer(asio::io_context& io)
+        : socket(io, udp::endpoint(asio::ip::make_address("127.0.0.1"), 0)) {}
     udp::socket socket;
     std::array<std::uint8_t, 2048> rx{};
     udp::endpoint from;
@@ -46,11 +47,12 @@ class HubEstop : public ::testing::Test {
     return *peers_.back();
   }
   void receive(Peer& p) {
-    p.socket.async_receive_from(asio::buffer(p.rx), p.from, [this, &p](boost::system::error_code ec, std::size_t n) {
-      if (ec) return;
-      p.got.push_back(protocol::decode({p.rx.data(), n}));
-      receive(p);
-    });
+    p.socket.async_receive_from(asio::buffer(p.rx), p.from,
+                                [this, &p](boost::system::error_code ec, std::size_t n) {
+                                  if (ec) return;
+                                  p.got.push_back(protocol::decode({p.rx.data(), n}));
+                                  receive(p);
+                                });
   }
   void send(Peer& p, const protocol::Message& m, std::uint32_t sender, std::uint32_t seq) {
     p.socket.send_to(asio::buffer(protocol::datagram_of(m, sender, seq)),
@@ -84,7 +86,8 @@ class HubEstop : public ::testing::Test {
   // ACKs every ESTOP the robot has received so far.
   void ack_estops(Peer& r) {
     for (const auto& [h, m] : all<protocol::Estop>(r))
-      send(r, protocol::Ack{protocol::MsgType::kEstop, h.seq, protocol::AckStatus::kOk}, r.id, 100 + h.seq);
+      send(r, protocol::Ack{protocol::MsgType::kEstop, h.seq, protocol::AckStatus::kOk}, r.id,
+           100 + h.seq);
   }
 
   asio::io_context io_;
@@ -97,8 +100,9 @@ TEST_F(HubEstop, AnOperatorsEstopStopsEveryDaemonAndIsReportedOnceAllAcked) {
   Peer& b = robot("a2");
   Peer& tool = peer();
   send(tool, protocol::Estop{}, protocol::kOperatorId, 7);
-  ASSERT_TRUE(run_until([&] { return !all<protocol::Estop>(a).empty() && !all<protocol::Estop>(b).empty(); }))
-      << "the daemons were not sent ESTOP";
+  ASSERT_TRUE(run_until([&] {
+    return !all<protocol::Estop>(a).empty() && !all<protocol::Estop>(b).empty();
+  })) << "the daemons were not sent ESTOP";
   ASSERT_TRUE(run_until([&] { return !all<protocol::EstopReport>(tool).empty(); }));
   const protocol::EstopReport first = all<protocol::EstopReport>(tool).front().second;
   EXPECT_EQ(first.acked_seq, 7u);
