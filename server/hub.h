@@ -63,7 +63,9 @@ class Hub {
   bool has_experiment(int id) const { return find(id) != nullptr; }
   ApiReply start_experiment(int id);
   ApiReply stop_experiment(int id);
-  ApiReply estop();
+  // E-STOPs every daemon (resent until each ACKs) and stops the active experiment;
+  // {"estop": true, "robots": n}. hub_estop.cpp, with the UDP path below.
+  ApiReply estop(const std::string& source = "http");
   ApiReply experiment(int id) const;
   ApiReply experiments() const;
 
@@ -105,6 +107,15 @@ class Hub {
   // sample but neither replaces the newer state nor is relayed.
   void on_state(RobotLink& link, std::uint32_t seq, const protocol::State& s, bool newest);
   void on_ack(RobotLink& link, const protocol::Ack& a);
+  // E-STOP without HTTP (hub_estop.cpp): an ESTOP from an operator's tool (sender
+  // protocol::kOperatorId, any endpoint; signed when the lab has a key) E-STOPs every
+  // daemon as estop() does, and is answered with ESTOP_REPORTs (docs/protocol.md).
+  struct EstopRound;
+  struct EstopRequest;
+  void on_estop_request(const boost::asio::ip::udp::endpoint& from, std::uint32_t seq);
+  // Starts a round (or joins the one under way); `done(robots, acked)` when it ends.
+  int estop_all(const std::string& source, std::function<void(int robots, int acked)> done);
+  void finish_estop(const std::shared_ptr<EstopRound>& round);
   void housekeeping();
   void poll_shutdown();
   void bind_and_assign(Experiment& e);
@@ -151,6 +162,8 @@ class Hub {
   std::map<std::string, std::shared_ptr<EndpointProbe>> probes_;  // by robot name
   std::map<std::string, std::int64_t> refusal_told_ns_;  // by name: its last hello_refused event
   std::shared_ptr<int> alive_ = std::make_shared<int>(0);  // probes' handlers outlive no hub
+  std::shared_ptr<EstopRound> estop_round_;                    // the round under way, if any
+  std::vector<std::shared_ptr<EstopRequest>> estop_requests_;  // recent UDP requests
   std::function<void()> shutdown_done_;
   std::int64_t shutdown_deadline_ns_ = 0;
 };
