@@ -229,6 +229,10 @@ void RobotDaemon::on_datagram(std::size_t n) {
           if (const Freshness f = inputs_seen_.take(in); f != Freshness::kFresh)
             return ++(f == Freshness::kDuplicate ? counters_.duplicates : counters_.stale), void();
           (in.kind == InputKind::kLeader ? leader_ : reference_).store(in);
+          if (in.kind == InputKind::kLeader) {  // under the lock: no wakeup lost (await_leader)
+            const std::lock_guard<std::mutex> lock(leader_mx_);
+            leader_cv_.notify_one();
+          }
         } else if constexpr (std::is_same_v<M, protocol::Pong>) {
           clock_.add(m.ping_send_ns, m.ping_recv_ns, d.header.send_time_ns, now);
           rtt_ns_ = clock_.rtt_ns();
@@ -250,6 +254,21 @@ void RobotDaemon::publish_drive(const RobotAgent& agent, DriveNote& last) {
   last.reason.fill(0);
   std::strncpy(last.reason.data(), why, last.reason.size() - 1);
   drive_note_.store(last);
+}
+
+InputSample RobotDaemon::await_leader(const RobotAgent& agent, std::int64_t deadline_ns) {
+  auto newest = [&] { return leader_.load(); };
+  auto waiting = [&] {
+    return running_ && awaits_leader_tick(newest(), agent.experiment(), agent.time(),
+                                          agent.control_rate());
+  };
+  if (agent.started() && waiting()) {
+    std::unique_lock<std::mutex> lock(leader_mx_);
+    leader_cv_.wait_until(lock,
+                          std::chrono::steady_clock::time_point(std::chrono::nanoseconds(deadline_ns)),
+                          [&] { return !waiting(); });
+  }
+  return newest();
 }
 
 void RobotDaemon::control_loop() {
@@ -285,7 +304,12 @@ void RobotDaemon::control_loop() {
       }
     }
     agent.set_clock(rtt_ns_.load(), offset_ns_.load());
-    const InputSample in = agent.follows_robot() ? leader_.load() : reference_.load();
+    // A follower of a robot computes its tick on its leader's state of the same tick, as
+    // offline (docs/control.md, Finding 5): it waits for it, kLeaderWait of a period at most.
+    const InputSample in =
+        agent.follows_robot()
+            ? await_leader(agent, next + static_cast<std::int64_t>(kLeaderWait * period))
+            : reference_.load();
     const std::int64_t t0 = monotonic_ns();
     const TickOutput out = agent.tick(in);
     drive_->apply(out.tau);

@@ -9,8 +9,10 @@
 #include <boost/asio/ip/udp.hpp>
 #include <array>
 #include <boost/asio/steady_timer.hpp>
+#include <condition_variable>
 #include <functional>
 #include <memory>
+#include <mutex>
 #include <optional>
 #include <string>
 #include <thread>
@@ -79,6 +81,9 @@ class RobotDaemon {
   template <class M>
   void send(const M& msg);
   void control_loop();
+  // Waits, until deadline_ns at most, for the leader's STATE of the agent's current tick
+  // (robot_client/input.h, awaits_leader_tick); the newest leader data then.
+  InputSample await_leader(const RobotAgent& agent, std::int64_t deadline_ns);
   void publish_drive(const RobotAgent& agent, DriveNote& last);  // on a change of fault or reason
   void log(const std::string& line) const;
 
@@ -100,6 +105,10 @@ class RobotDaemon {
   std::atomic<bool> running_{false};
   std::atomic<std::uint8_t> mode_{0}, stop_reason_{0};  // published by the control thread
   SeqlockBox<DriveNote> drive_note_;                     // published by the control thread
+  // Wakes a control thread that waits for its leader's state of the tick (await_leader): the
+  // network thread notifies it after each LEADER_STATE it stores.
+  std::mutex leader_mx_;
+  std::condition_variable leader_cv_;
   DaemonCounters counters_;
 
   // Network thread only.

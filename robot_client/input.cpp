@@ -98,4 +98,11 @@ control::LeaderInfo extrapolate(const InputSample& in, double t, double rate_hor
   return from_reference(in.reference, t);
 }
 
+bool awaits_leader_tick(const InputSample& newest, std::uint32_t experiment, double t,
+                        int control_rate) {
+  if (newest.kind != InputKind::kLeader || experiment == 0 || newest.experiment != experiment)
+    return false;
+  return newest.leader.t < t - 0.5 / std::max(1, control_rate);
+}
+
 }  // namespace testbed::robot

@@ -1,5 +1,6 @@
 #include "server/hub.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -283,7 +284,12 @@ protocol::Assign Hub::make_assign(const Experiment& e, std::size_t i) const {
   m.ly_derivatives = f.ly_derivatives;
   m.Ke = f.gains.Ke, m.Kz = f.gains.Kz, m.L = f.gains.L;
   m.control_rate = static_cast<std::uint16_t>(sc.control_rate);
-  m.report_rate = static_cast<std::uint16_t>(std::min(sc.control_rate, std::max(sc.log_rate, 50)));
+  // A robot leader reports every tick: its followers compute each tick on its state of that
+  // tick, as offline (docs/control.md, Finding 5); the others at the log rate, 50 Hz at least.
+  const bool leads = std::any_of(sc.agents.begin(), sc.agents.end(),
+                                 [&](const sim::AgentSpec& f) { return f.leader == a.id; });
+  m.report_rate = static_cast<std::uint16_t>(
+      leads ? sc.control_rate : std::min(sc.control_rate, std::max(sc.log_rate, 50)));
   m.hold_timeout = sc.hold_timeout, m.stop_timeout = sc.stop_timeout;
   m.has_sim = 1;  // a hardware daemon keeps its own robot but starts its odometry at the pose
   m.sim_params = protocol::to_wire(a.params);
