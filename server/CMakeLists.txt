@@ -11,6 +11,7 @@ add_library(server_lib
   hub.cpp
   hub_records.cpp
   leader_policy.cpp
+  divergence.cpp
   hub_policy.cpp
   hub_snapshot.cpp
   api.cpp

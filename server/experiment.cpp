@@ -39,6 +39,7 @@ Experiment::Experiment(int id, sim::Scenario scenario, double time_scale, bool a
       traj_(sim::make_trajectory(sc_.reference)),
       time_scale_(time_scale),
       auto_start_(auto_start),
+      divergence_(sc_.divergence_bound),
       created_unix_(unix_now()) {
   for (const sim::AgentSpec& a : sc_.agents) agents_.push_back({a.id});
 }

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "control/trajectory.h"
+#include "server/divergence.h"
 #include "sim/scenario.h"
 
 namespace testbed::server {
@@ -56,6 +57,8 @@ class Experiment {
   // switching back to it).
   bool relays_leader(std::size_t i) const;
   std::vector<std::string> waiting_for() const;  // agents not yet assigned
+  // Sees every robot's newest STATE while it runs (issue 12.4).
+  DivergenceMonitor& divergence() { return divergence_; }
 
   // Experiment time [s] at the server's monotonic time now_ns (0 before start).
   double time_at(std::int64_t now_ns) const;
@@ -76,6 +79,7 @@ class Experiment {
   ExperimentStatus status_ = ExperimentStatus::kCreated;
   std::string stop_reason_;
   std::vector<ExperimentAgent> agents_;
+  DivergenceMonitor divergence_;
   std::int64_t start_ns_ = 0;
   double created_unix_ = 0, started_unix_ = 0, ended_unix_ = 0;
   double ended_t_ = 0;

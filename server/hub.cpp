@@ -166,6 +166,14 @@ void Hub::on_state(RobotLink& link, std::uint32_t seq, const protocol::State& s,
     record_sample(*run, mine->id, seq, s);  // a late one is a sample of the robot's past
   }
   if (!newest) return;  // never replaces a newer state, never relayed
+  // A robot whose |e| passes the scenario's divergence_bound ends the experiment: its robots'
+  // controlled stop and a `diverged` event, not a law commanding ever larger torques (12.4).
+  if (mine && s.mode != protocol::Mode::kIdle && s.mode != protocol::Mode::kAssigned)
+    if (const auto d = run->divergence().note(mine->id, s.t, s.ex, s.ey)) {
+      event(run, d->agent, "diverged",
+            {{"error", d->error}, {"t", d->t}, {"bound", run->divergence().bound()}});
+      end(*run, ExperimentStatus::kStopped, "diverged");
+    }
   if (mine && s.mode != protocol::Mode::kIdle && s.mode != protocol::Mode::kAssigned)
     run->agent(mine->id)->last_pose = s.has_true_pose
                                           ? control::Pose2{s.true_x, s.true_y, s.true_theta}

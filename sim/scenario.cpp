@@ -190,6 +190,10 @@ void parse_timing(const Reader& r, Scenario& s) {
 void parse_live(const Reader& r, Scenario& s) {
   if (auto v = r.get("hold_timeout")) s.hold_timeout = v->positive();
   if (auto v = r.get("stop_timeout")) s.stop_timeout = v->positive();
+  if (auto v = r.get("divergence_bound")) {
+    s.divergence_bound = v->positive();
+    if (s.divergence_bound > 1000) v->fail("must be <= 1000 m (got " + num(s.divergence_bound) + ")");
+  }
   if (s.hold_timeout > s.stop_timeout) {  // one of them is in the file: the defaults agree
     if (auto v = r.get("hold_timeout"))
       v->fail("must be <= stop_timeout " + num(s.stop_timeout) + " s (got " + num(s.hold_timeout) +
@@ -483,7 +487,7 @@ Scenario parse_scenario(const json& j, const std::string& source) {
   const Reader r(j, "", source);
   if (!j.is_object()) r.fail("expected a JSON object");
   r.expect_object({"name", "duration", "control_rate", "substeps", "log_rate", "stream_rate",
-                   "hold_timeout", "stop_timeout", "leader_loss", "gains", "robots", "reference",
+                   "hold_timeout", "stop_timeout", "divergence_bound", "leader_loss", "gains", "robots", "reference",
                    "agents"});
   Scenario s;
   parse_timing(r, s);

@@ -76,6 +76,9 @@ struct Scenario {
   int stream_rate = 50;        // live: REFERENCE stream rate [Hz]
   double hold_timeout = 0.25;  // live: keep extrapolating this long without input [s]
   double stop_timeout = 1.0;   // live: controlled stop after this long without input [s]
+  // live: a robot whose reported |e| passes this diverges, and the server ends the experiment
+  // with a `diverged` event (server/divergence.h) [m], in (0, 1000]
+  double divergence_bound = 5.0;
   LeaderLossPolicy leader_loss = LeaderLossPolicy::kStop;
   control::Gains gains;  // scenario-wide gains; agents may override each
   std::map<std::string, control::RobotParams> robots;  // robots defined in the file

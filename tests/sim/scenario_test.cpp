@@ -109,6 +109,8 @@ const std::vector<ErrorCase> kErrorCases = {
     {{{"/stop_timeout", "0"}}, "s.json: stop_timeout: must be > 0 (got 0)"},
     {{{"/hold_timeout", "2"}}, "s.json: hold_timeout: must be <= stop_timeout 1 s (got 2)"},
     {{{"/stop_timeout", "0.1"}}, "s.json: stop_timeout: must be >= hold_timeout 0.25 s (got 0.1)"},
+    {{{"/divergence_bound", "0"}}, "s.json: divergence_bound: must be > 0 (got 0)"},
+    {{{"/divergence_bound", "1001"}}, "s.json: divergence_bound: must be <= 1000 m (got 1001)"},
     {{{"/leader_loss", R"("wait")"}},
      "s.json: leader_loss: expected 'stop' or 'reference' (got 'wait')"},
     {{{"/leader_loss", "1"}}, "s.json: leader_loss: expected a string"},
@@ -348,6 +350,7 @@ TEST(Scenario, Defaults) {
   EXPECT_EQ(s.stream_rate, 50);
   EXPECT_DOUBLE_EQ(s.hold_timeout, 0.25);
   EXPECT_DOUBLE_EQ(s.stop_timeout, 1.0);
+  EXPECT_DOUBLE_EQ(s.divergence_bound, 5.0);
   EXPECT_EQ(s.leader_loss, LeaderLossPolicy::kStop);
   EXPECT_DOUBLE_EQ(s.gains.Ke, 1.5);
   EXPECT_DOUBLE_EQ(s.gains.Kz, 10);
@@ -449,7 +452,9 @@ TEST(Scenario, LiveSettings) {
   j["stop_timeout"] = 0.5;
   j["leader_loss"] = "reference";
   j["stream_rate"] = 20;
+  j["divergence_bound"] = 2.5;
   const Scenario s = parse_scenario(j, "s.json");
+  EXPECT_DOUBLE_EQ(s.divergence_bound, 2.5);
   EXPECT_DOUBLE_EQ(s.hold_timeout, 0.5);
   EXPECT_DOUBLE_EQ(s.stop_timeout, 0.5);
   EXPECT_EQ(s.leader_loss, LeaderLossPolicy::kReference);
