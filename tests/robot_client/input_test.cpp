@@ -230,5 +230,41 @@ TEST(Extrapolate, ZeroDeltaReturnsTheLeaderStateValues) {
   EXPECT_EQ(li.omegad_dot, -0.05);
 }
 
+// ---- awaits_leader_tick: a follower of a robot waits for its leader's state of its tick ----
+
+InputSample leader_at(double t, std::uint32_t experiment = 1) {
+  InputSample in;
+  in.kind = InputKind::kLeader;
+  in.experiment = experiment;
+  in.seq = 1;
+  in.leader.experiment = experiment;
+  in.leader.t = t;
+  return in;
+}
+
+TEST(AwaitsLeaderTick, AnOlderStateOfItsExperimentIsWaitedPast) {
+  EXPECT_TRUE(awaits_leader_tick(leader_at(0.95), 1, 1.0, 20));   // the tick before
+  EXPECT_TRUE(awaits_leader_tick(leader_at(0.90), 1, 1.0, 20));   // two before
+  EXPECT_TRUE(awaits_leader_tick(leader_at(0.99), 1, 1.0, 100));  // the tick before at 100 Hz
+}
+
+TEST(AwaitsLeaderTick, TheStateOfItsTickOrANewerOneIsNot) {
+  EXPECT_FALSE(awaits_leader_tick(leader_at(1.0), 1, 1.0, 20));
+  // Time stamps of the same tick computed on another daemon: within half a period.
+  EXPECT_FALSE(awaits_leader_tick(leader_at(1.0 - 1e-9), 1, 1.0, 20));
+  EXPECT_FALSE(awaits_leader_tick(leader_at(1.05), 1, 1.0, 20));  // a leader a tick ahead
+}
+
+TEST(AwaitsLeaderTick, NothingOfItsExperimentOrAReferenceIsNotWaitedFor) {
+  EXPECT_FALSE(awaits_leader_tick(leader_at(0.5, 2), 1, 1.0, 20));  // another experiment's
+  EXPECT_FALSE(awaits_leader_tick(leader_at(0.5), 0, 1.0, 20));     // no experiment
+  EXPECT_FALSE(awaits_leader_tick(InputSample{}, 1, 1.0, 20));      // nothing yet
+  InputSample ref = leader_at(0.5);
+  ref.kind = InputKind::kReference;
+  ref.reference.experiment = 1;
+  ref.reference.t = 0.5;
+  EXPECT_FALSE(awaits_leader_tick(ref, 1, 1.0, 20));
+}
+
 }  // namespace
 }  // namespace testbed::robot
