@@ -305,7 +305,7 @@ void RobotDaemon::control_loop() {
     }
     agent.set_clock(rtt_ns_.load(), offset_ns_.load());
     // A follower of a robot computes its tick on its leader's state of the same tick, as
-    // offline (docs/control.md, Finding 5): it waits for it, kLeaderWait of a period at most.
+    // offline (docs/control.md, Finding 5): it waits for it, kLeaderWait periods at most.
     const InputSample in =
         agent.follows_robot()
             ? await_leader(agent, next + static_cast<std::int64_t>(kLeaderWait * period))

@@ -102,7 +102,8 @@ bool awaits_leader_tick(const InputSample& newest, std::uint32_t experiment, dou
                         int control_rate) {
   if (newest.kind != InputKind::kLeader || experiment == 0 || newest.experiment != experiment)
     return false;
-  return newest.leader.t < t - 0.5 / std::max(1, control_rate);
+  const double period = 1.0 / std::max(1, control_rate);
+  return newest.leader.t < t - 0.5 * period && newest.leader.t >= t - (kLeaderWait + 0.5) * period;
 }
 
 }  // namespace testbed::robot

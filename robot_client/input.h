@@ -39,15 +39,19 @@ control::LeaderInfo extrapolate(const InputSample& in, double t,
 // its tick at t from its leader's state and input of the same tick t; live, every daemon ticks
 // at the same instants, so a follower that does not wait has its leader's state of the tick
 // before at best, and that one tick of lag is amplified along a chain of leaders (50 agents at
-// 20 Hz: |e| 5e8 m). So a follower of a robot waits, at most kLeaderWait of its control period
-// past its tick's deadline, for its leader's STATE of the tick (the server has each leader
-// report every tick), and extrapolates what it has if that does not come in time.
-inline constexpr double kLeaderWait = 0.8;  // of a control period
+// 20 Hz: |e| 5e8 m). So a follower of a robot that keeps up waits, at most kLeaderWait control
+// periods past its tick's deadline, for its leader's STATE of the tick (the server has each
+// leader report every tick), and extrapolates what it has if that does not come in time. A
+// deep chain on a loaded machine runs its tail that late in wall time, ticks back to back to
+// catch up, and stays on the offline order in experiment time.
+inline constexpr double kLeaderWait = 4;  // [control periods]
 
 // Whether the follower of a robot, about to compute its tick at experiment time t at
 // control_rate [Hz] in experiment `experiment`, should wait for newer leader data than
-// `newest`: it is its experiment's and older than this tick (a half-period margin for the
-// time stamps' rounding). Nothing of this experiment yet: no wait (the leader is not started).
+// `newest`: it is its experiment's, older than this tick (a half-period margin for the time
+// stamps' rounding) and no older than kLeaderWait periods (a leader that keeps up; not one
+// that is lost or a link slower than the wait, whose data is extrapolated at once, as before).
+// Nothing of this experiment yet: no wait (the leader is not started).
 bool awaits_leader_tick(const InputSample& newest, std::uint32_t experiment, double t,
                         int control_rate);
 

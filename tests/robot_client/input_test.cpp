@@ -248,6 +248,14 @@ TEST(AwaitsLeaderTick, AnOlderStateOfItsExperimentIsWaitedPast) {
   EXPECT_TRUE(awaits_leader_tick(leader_at(0.99), 1, 1.0, 100));  // the tick before at 100 Hz
 }
 
+TEST(AwaitsLeaderTick, ALeaderThatDoesNotKeepUpIsNotWaitedFor) {
+  // Older than kLeaderWait (4) periods: lost, or a link slower than the wait (40 ms at time
+  // scale 10 is 40 ticks at 100 Hz); its data is extrapolated at once, as before.
+  EXPECT_TRUE(awaits_leader_tick(leader_at(0.80), 1, 1.0, 20));   // 4 periods old
+  EXPECT_FALSE(awaits_leader_tick(leader_at(0.75), 1, 1.0, 20));  // 5
+  EXPECT_FALSE(awaits_leader_tick(leader_at(0.60), 1, 1.0, 100));
+}
+
 TEST(AwaitsLeaderTick, TheStateOfItsTickOrANewerOneIsNot) {
   EXPECT_FALSE(awaits_leader_tick(leader_at(1.0), 1, 1.0, 20));
   // Time stamps of the same tick computed on another daemon: within half a period.
@@ -256,13 +264,13 @@ TEST(AwaitsLeaderTick, TheStateOfItsTickOrANewerOneIsNot) {
 }
 
 TEST(AwaitsLeaderTick, NothingOfItsExperimentOrAReferenceIsNotWaitedFor) {
-  EXPECT_FALSE(awaits_leader_tick(leader_at(0.5, 2), 1, 1.0, 20));  // another experiment's
-  EXPECT_FALSE(awaits_leader_tick(leader_at(0.5), 0, 1.0, 20));     // no experiment
+  EXPECT_FALSE(awaits_leader_tick(leader_at(0.95, 2), 1, 1.0, 20));  // another experiment's
+  EXPECT_FALSE(awaits_leader_tick(leader_at(0.95), 0, 1.0, 20));     // no experiment
   EXPECT_FALSE(awaits_leader_tick(InputSample{}, 1, 1.0, 20));      // nothing yet
-  InputSample ref = leader_at(0.5);
+  InputSample ref = leader_at(0.95);
   ref.kind = InputKind::kReference;
   ref.reference.experiment = 1;
-  ref.reference.t = 0.5;
+  ref.reference.t = 0.95;
   EXPECT_FALSE(awaits_leader_tick(ref, 1, 1.0, 20));
 }
 

@@ -92,8 +92,8 @@ struct LiveCadence {
   double latency = 0.002;
   // Report rate [Hz]; 0: as the server assigns it (protocol::Assign::report_rate).
   int report_rate = 0;
-  // A follower of a robot waits for its leader's STATE of its tick, kLeaderWait of a period
-  // at most, as the daemon's loop does (RobotDaemon::await_leader); else it ticks at once.
+  // A follower of a robot waits for its leader's STATE of its tick, kLeaderWait periods past
+  // the tick at most, as the daemon's loop does (RobotDaemon::await_leader); else it ticks at once.
   bool wait = false;
 };
 
@@ -189,7 +189,7 @@ class LiveChain {
       // leader's report of the tick arrives (or at the end of its wait), and reports then.
       for (std::size_t i : order_) {
         Agent& a = agents_[i];
-        double at = t;
+        double at = std::max(t, a.busy_until);  // a tick computed late delays the next
         take(a, at);
         if (cadence_.wait && a.leader >= 0 &&
             awaits_leader_tick(a.input, 1, t, sc_.control_rate)) {
@@ -202,6 +202,7 @@ class LiveChain {
             }
           take(a, at);
         }
+        a.busy_until = at;
         const TickOutput out = a.agent->tick(a.input);
         a.drive->apply(out.tau);
         if (!out.report_due) continue;
@@ -229,6 +230,7 @@ class LiveChain {
     InputSample input;
     std::deque<Pending> queue;
     double last_error = 0;  // |e| of its last report [m]
+    double busy_until = 0;  // when it computed its last tick [s]
   };
 
   // Delivers to `a` what has arrived by time `at` (the newest is its input).

@@ -75,11 +75,13 @@ TEST(LeaderChain, TwoHundredAgentsAt20HzFollowLikeOffline) {
   expect_like_offline(run(200, 20, 10, daemon_cadence(20, 0.0002)));
 }
 
-// What remains: hops slower than the wait allows (50 × 2 ms > 0.8 × 50 ms) leave the end of
-// the chain a tick behind its leaders, and it diverges again; the server's divergence
-// monitor (server/divergence.h) stops such an experiment.
+// What remains: hops slower than the wait allows (50 × 10 ms > 4 periods of 50 ms) leave the
+// end of the chain a tick behind its leaders, and it diverges again; the server's divergence
+// monitor (server/divergence.h) stops such an experiment. Hops of 2 ms (100 ms for the chain)
+// fit: the tail computes up to two periods late, on its leader's state of the same tick.
 TEST(LeaderChain, HopsSlowerThanTheWaitLeaveTheTailOfTheChainDiverging) {
-  const Pair p = run(50, 20, 10, daemon_cadence(20, 0.002));
+  expect_like_offline(run(50, 20, 10, daemon_cadence(20, 0.002)));
+  const Pair p = run(50, 20, 10, daemon_cadence(20, 0.010));
   EXPECT_GT(p.live.peak, 10 * p.offline.peak);
 }
 
