@@ -11,6 +11,7 @@
 #include <boost/asio/io_context.hpp>
 #include <boost/asio/ip/udp.hpp>
 #include <boost/asio/steady_timer.hpp>
+#include <condition_variable>
 #include <functional>
 #include <memory>
 #include <mutex>
@@ -97,6 +98,9 @@ class RobotDaemon {
   template <class M>
   void send(const M& msg);
   void control_loop();
+  // Waits, until deadline_ns at most, for the leader's STATE of the agent's current tick
+  // (robot_client/input.h, awaits_leader_tick); the newest leader data then.
+  InputSample await_leader(const RobotAgent& agent, std::int64_t deadline_ns);
   void publish_drive(const RobotAgent& agent, DriveNote& last);  // on a change of fault or reason
   void log(const std::string& line) const;
 
@@ -122,6 +126,10 @@ class RobotDaemon {
   std::atomic<std::uint8_t> mode_{0}, stop_reason_{0};  // published by the control thread
   SeqlockBox<DriveNote> drive_note_;                     // published by the control thread
   std::atomic<unsigned> resyncs_{0};                     // RobotAgent::resync calls
+  // Wakes a control thread that waits for its leader's state of the tick (await_leader): the
+  // network thread notifies it after each LEADER_STATE it stores.
+  std::mutex leader_mx_;
+  std::condition_variable leader_cv_;
   DaemonCounters counters_;
 
   // Network thread only.
