@@ -11,7 +11,7 @@ void fail(sqlite3* db, std::string_view context) {
   std::string msg(context);
   msg += ": ";
   msg += db ? sqlite3_errmsg(db) : "out of memory";
-  throw DbError(msg);
+  throw DbError(msg, db ? sqlite3_extended_errcode(db) : SQLITE_NOMEM);
 }
 
 void exec(sqlite3* db, const char* sql, std::string_view context) {
@@ -66,7 +66,7 @@ void Stmt::check_bind(int rc, int i) {
   sqlite3* db = sqlite3_db_handle(stmt_);
   const std::string msg = sqlite3_errmsg(db);
   reset();  // no half-bound statement (and no pointer to the caller's text) stays behind
-  throw DbError(context + ": " + msg);
+  throw DbError(context + ": " + msg, rc);
 }
 
 Stmt& Stmt::bind(int i, std::int64_t v) {

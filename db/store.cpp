@@ -1,6 +1,11 @@
 #include "db/store.h"
 
+#include <sys/stat.h>
+
 #include <algorithm>
+#include <cerrno>
+#include <cstdio>
+#include <cstring>
 #include <limits>
 #include <tuple>
 #include <utility>
@@ -38,7 +43,7 @@ void run_for(Stmt& s, std::int64_t experiment) {
   try {
     s.run();
   } catch (const DbError& e) {
-    throw DbError("experiment " + std::to_string(experiment) + ": " + e.what());
+    throw DbError("experiment " + std::to_string(experiment) + ": " + e.what(), e.code());
   }
 }
 
@@ -49,7 +54,52 @@ double experiment_time(double now, double started, double time_scale, double dur
   return duration > 0 ? std::min(t, duration) : t;
 }
 
+// Tells SQLite not to delete the -wal and -shm by name when this connection closes
+// (SQLITE_FCNTL_PERSIST_WAL): once the path names another file, those names may be the
+// new store's.
+void keep_wal_files(sqlite3* db) {
+  int on = 1;
+  sqlite3_file_control(db, "main", SQLITE_FCNTL_PERSIST_WAL, &on);
+}
+
 }  // namespace
+
+bool DbError::store_failed() const {
+  switch (code_ & 0xff) {
+    case SQLITE_FULL: case SQLITE_IOERR: case SQLITE_CANTOPEN: case SQLITE_READONLY:
+    case SQLITE_CORRUPT: case SQLITE_NOTADB: case SQLITE_NOMEM: case SQLITE_BUSY:
+    case SQLITE_LOCKED: case SQLITE_PROTOCOL: case SQLITE_PERM: case SQLITE_ABORT:
+    case SQLITE_NOLFS: case SQLITE_INTERRUPT:
+      return true;
+    default:
+      return false;
+  }
+}
+
+bool DbError::disk_full() const { return (code_ & 0xff) == SQLITE_FULL; }
+
+// ------------------------------------------------------------------------- files
+
+FileId file_id(const std::string& path) {
+  struct stat st {};
+  if (::stat(path.c_str(), &st) != 0) return {};
+  return {true, static_cast<std::uint64_t>(st.st_dev), static_cast<std::uint64_t>(st.st_ino)};
+}
+
+StoreFiles store_files(const std::string& path) {
+  return {file_id(path), file_id(path + "-wal"), file_id(path + "-shm")};
+}
+
+std::string files_changed(const StoreFiles& opened, const StoreFiles& now, const std::string& name) {
+  std::string out;
+  const std::tuple<const FileId&, const FileId&, const char*> files[] = {
+      {opened.db, now.db, ""}, {opened.wal, now.wal, "-wal"}, {opened.shm, now.shm, "-shm"}};
+  for (const auto& [was, is, suffix] : files) {
+    if (!was.exists || was == is) continue;
+    out += (out.empty() ? "" : ", ") + name + suffix + (is.exists ? " was replaced" : " was deleted");
+  }
+  return out;
+}
 
 // ------------------------------------------------------------------------- lifecycle
 
@@ -74,10 +124,54 @@ Store Store::open(const std::string& path, Mode mode) {
            "set pragmas");
       migrate(db.get());
     }
-    return Store(db.release());
+    Store store(db.release());
+    store.path_ = path;
+    store.mode_ = mode;
+    store.opened_ = store_files(path);
+    return store;
   } catch (const DbError& e) {
-    throw DbError("open " + path + ": " + e.what());
+    throw DbError("open " + path + ": " + e.what(), e.code());
   }
+}
+
+void Store::close() {
+  st_.reset();  // statements first, then the connection
+  if (db_ && !path_.empty() && !files_changed(opened_, store_files(path_), path_).empty())
+    keep_wal_files(db_);
+  sqlite3_close_v2(db_);
+  db_ = nullptr;
+}
+
+void Store::recreate_at(const std::string& target) {
+  const std::string tmp = target + ".recovering";
+  std::remove(tmp.c_str());
+  {
+    Stmt v(db_, "VACUUM INTO ?1", "re-create " + target);
+    v.bind(1, std::string_view(tmp));
+    try {
+      v.run();
+    } catch (const DbError&) {
+      std::remove(tmp.c_str());
+      throw;
+    }
+  }
+  keep_wal_files(db_);
+  // The -wal and -shm at the path are this connection's (or gone): a new connection must
+  // not find them beside the new file, so they go first.
+  for (const char* suffix : {"-wal", "-shm"}) std::remove((target + suffix).c_str());
+  if (std::rename(tmp.c_str(), target.c_str()) != 0) {
+    const int err = errno;
+    std::remove(tmp.c_str());
+    throw DbError("re-create " + target + ": rename: " + std::strerror(err), SQLITE_CANTOPEN);
+  }
+}
+
+bool Store::follow_file() {
+  if (path_.empty()) return false;
+  const FileId now = file_id(path_);
+  if (!opened_.db.exists || !now.exists || now == opened_.db) return false;
+  *this = open(path_, mode_);
+  return true;
 }
 
 Store::Store(sqlite3* db) : db_(db) {
@@ -89,22 +183,26 @@ Store::Store(sqlite3* db) : db_(db) {
   }
 }
 
-Store::Store(Store&& o) noexcept : db_(std::exchange(o.db_, nullptr)), st_(std::move(o.st_)) {}
+Store::Store(Store&& o) noexcept
+    : db_(std::exchange(o.db_, nullptr)),
+      path_(std::move(o.path_)),
+      mode_(o.mode_),
+      opened_(o.opened_),
+      st_(std::move(o.st_)) {}
 
 Store& Store::operator=(Store&& o) noexcept {
   if (this != &o) {
-    st_.reset();
-    sqlite3_close_v2(db_);
+    close();
     db_ = std::exchange(o.db_, nullptr);
+    path_ = std::move(o.path_);
+    mode_ = o.mode_;
+    opened_ = o.opened_;
     st_ = std::move(o.st_);
   }
   return *this;
 }
 
-Store::~Store() {
-  st_.reset();  // statements first, then the connection
-  sqlite3_close_v2(db_);
-}
+Store::~Store() { close(); }
 
 int Store::schema_version() const {
   Stmt& s = st_->user_version;
@@ -148,6 +246,10 @@ void Store::insert_experiment(const ExperimentRecord& e) {
 }
 
 std::int64_t Store::create_experiment(const ExperimentRecord& e) {
+  follow_file();  // the writer re-created the file: create the experiment in the new one
+  if (opened_.db.exists && !file_id(path_).exists)
+    throw DbError(path_ + " was deleted; the writer re-creates it from its open connection within a second: try again",
+                  SQLITE_CANTOPEN);
   const std::string tags = st_->tags_json(e.tags);
   Stmt& s = st_->insert_experiment;
   s.bind_null(1);
@@ -342,7 +444,7 @@ SampleCursor Store::samples(std::int64_t experiment, const SampleFilter& f) cons
   if (f.agent) s.bind_copy(2, *f.agent);
   const double inf = std::numeric_limits<double>::infinity();
   s.bind(3, f.from.value_or(-inf)).bind(4, f.to.value_or(inf));
-  return SampleCursor(s.release());
+  return SampleCursor(s.release(), f.agent.has_value());
 }
 
 std::int64_t Store::count_samples(std::int64_t experiment,
@@ -357,27 +459,76 @@ std::int64_t Store::count_samples(std::int64_t experiment,
 
 // ---------------------------------------------------------------------------- cursor
 
-SampleCursor::SampleCursor(sqlite3_stmt* stmt) : stmt_(stmt) {}
+SampleCursor::SampleCursor(sqlite3_stmt* stmt, bool one_agent) : stmt_(stmt), one_agent_(one_agent) {}
 
-SampleCursor::SampleCursor(SampleCursor&& o) noexcept : stmt_(std::exchange(o.stmt_, nullptr)) {}
+SampleCursor::SampleCursor(SampleCursor&& o) noexcept
+    : stmt_(std::exchange(o.stmt_, nullptr)),
+      one_agent_(o.one_agent_),
+      end_(o.end_),
+      page_(std::move(o.page_)),
+      rowids_(std::move(o.rowids_)),
+      at_(o.at_),
+      last_agent_(std::move(o.last_agent_)),
+      last_t_(o.last_t_),
+      last_seq_(o.last_seq_),
+      last_rowid_(o.last_rowid_),
+      any_(o.any_) {}
 
 SampleCursor& SampleCursor::operator=(SampleCursor&& o) noexcept {
   if (this != &o) {
     sqlite3_finalize(stmt_);
     stmt_ = std::exchange(o.stmt_, nullptr);
+    one_agent_ = o.one_agent_;
+    end_ = o.end_;
+    page_ = std::move(o.page_);
+    rowids_ = std::move(o.rowids_);
+    at_ = o.at_;
+    last_agent_ = std::move(o.last_agent_);
+    last_t_ = o.last_t_;
+    last_seq_ = o.last_seq_;
+    last_rowid_ = o.last_rowid_;
+    any_ = o.any_;
   }
   return *this;
 }
 
 SampleCursor::~SampleCursor() { sqlite3_finalize(stmt_); }
 
-bool SampleCursor::next(SampleRecord& out) {
-  if (!stmt_) return false;
-  // Held by s while it steps: at the end, or on an error, s finalizes it.
+// One page, read to its end and reset at once: the statement holds no read transaction
+// between pages.
+bool SampleCursor::read_page() {
+  page_.clear();
+  rowids_.clear();
+  at_ = 0;
+  if (!stmt_ || end_) return false;
+  // Held by s while it steps: on an error, s finalizes it (the cursor is then at its end).
   Stmt s = Stmt::adopt(std::exchange(stmt_, nullptr), "read samples");
-  if (!s.step()) return false;
-  read_sample(s, out);
+  const double inf = std::numeric_limits<double>::infinity();
+  const std::int64_t min = std::numeric_limits<std::int64_t>::min();
+  if (!one_agent_) s.bind_copy(5, any_ ? std::string_view(last_agent_) : std::string_view());
+  s.bind(6, any_ ? last_t_ : -inf).bind(7, any_ ? last_seq_ : min).bind(8, any_ ? last_rowid_ : min);
+  s.bind(9, SampleCursor::kPageRows);
+  while (s.step()) {
+    read_sample(s, page_.emplace_back());
+    rowids_.push_back(s.int64(21));
+  }
+  sqlite3_reset(s.get());  // ends the read; the bindings of ?1..?4 stay
   stmt_ = s.release();
+  if (page_.size() < static_cast<std::size_t>(kPageRows)) end_ = true;
+  if (!page_.empty()) {
+    const SampleRecord& last = page_.back();
+    last_agent_ = last.agent;
+    last_t_ = last.t;
+    last_seq_ = last.seq;
+    last_rowid_ = rowids_.back();
+    any_ = true;
+  }
+  return !page_.empty();
+}
+
+bool SampleCursor::next(SampleRecord& out) {
+  if (at_ >= page_.size() && !read_page()) return false;
+  out = std::move(page_[at_++]);
   return true;
 }
 

@@ -16,10 +16,20 @@ struct sqlite3_stmt;
 
 namespace testbed::db {
 
-// Any SQLite failure, with the statement's context and SQLite's message.
+// Any SQLite failure, with the statement's context and SQLite's message, and SQLite's
+// extended result code (0 for a refusal of the store's own, e.g. "no experiment 7").
 class DbError : public std::runtime_error {
  public:
-  using std::runtime_error::runtime_error;
+  explicit DbError(const std::string& what, int code = 0) : std::runtime_error(what), code_(code) {}
+  int code() const { return code_; }
+  // The store itself failed (disk full, I/O error, file gone or unwritable, ...), as
+  // opposed to one record it refused (a constraint, the immutability trigger): what was
+  // being written in that transaction is lost unless written again.
+  bool store_failed() const;
+  bool disk_full() const;  // SQLITE_FULL: the disk (or max_page_count) is full
+
+ private:
+  int code_ = 0;
 };
 
 inline constexpr int kSchemaVersion = 2;  // PRAGMA user_version of a current store
@@ -92,9 +102,14 @@ struct SampleFilter {
 
 class Store;
 
-// Reads samples of one experiment in (agent, t) order without loading them all.
+// Reads samples of one experiment in (agent, t, seq) order without loading them all: in
+// pages of kPageRows rows, each read in its own short read transaction (unless the caller
+// holds one open), so a reader that stops half-way (a stalled download) holds no snapshot
+// and never keeps the writer's WAL from being checkpointed. The pages of an experiment
+// still being written may see rows committed after the first page (never a row twice).
 class SampleCursor {
  public:
+  static constexpr int kPageRows = 512;
   SampleCursor(SampleCursor&&) noexcept;
   SampleCursor& operator=(SampleCursor&&) noexcept;
   ~SampleCursor();
@@ -102,9 +117,38 @@ class SampleCursor {
 
  private:
   friend class Store;
-  explicit SampleCursor(sqlite3_stmt* stmt);
-  sqlite3_stmt* stmt_ = nullptr;
+  SampleCursor(sqlite3_stmt* stmt, bool one_agent);
+  bool read_page();
+  sqlite3_stmt* stmt_ = nullptr;  // reset between pages; the connection lives while it does
+  bool one_agent_ = false, end_ = false;
+  std::vector<SampleRecord> page_;
+  std::vector<std::int64_t> rowids_;
+  std::size_t at_ = 0;
+  // The last row read (its agent, t, seq, rowid): the next page starts after it.
+  std::string last_agent_;
+  double last_t_ = 0;
+  std::int64_t last_seq_ = 0, last_rowid_ = 0;
+  bool any_ = false;
 };
+
+// Which file a path names: its device and inode, or none.
+struct FileId {
+  bool exists = false;
+  std::uint64_t dev = 0, ino = 0;
+  bool operator==(const FileId&) const = default;
+};
+FileId file_id(const std::string& path);
+
+// The store's three files: the database, its -wal and its -shm.
+struct StoreFiles {
+  FileId db, wal, shm;
+};
+StoreFiles store_files(const std::string& path);
+
+// Which of the files a connection opened (`opened`) the path no longer names (`now`):
+// deleted or replaced by another file. "" when nothing changed; a file not there at open
+// is not watched. `name` is the database's path, for the message.
+std::string files_changed(const StoreFiles& opened, const StoreFiles& now, const std::string& name);
 
 class Store {
  public:
@@ -157,9 +201,25 @@ class Store {
 
   sqlite3* handle() const { return db_; }  // for the migration tests and tools
 
+  // The file this connection has open, and whether its path still names it. A store file
+  // deleted or replaced under a running server (docs/database.md, "Faults") is re-created
+  // by the writer (Writer; recreate_at); other connections then follow it (follow_file).
+  const std::string& path() const { return path_; }
+  const StoreFiles& opened_files() const { return opened_; }
+  // Writes a complete copy of what this connection sees (VACUUM INTO) to `path` and puts
+  // it in place of whatever is there, with no stale -wal or -shm beside it. Throws DbError.
+  void recreate_at(const std::string& path);
+  // If the path now names another store file than the one open (re-created), opens that
+  // one instead, in the same mode, and returns true. Throws DbError if that fails.
+  bool follow_file();
+
  private:
   explicit Store(sqlite3* db);
+  void close();  // never deletes, by name, a -wal or -shm that may be another file's now
   sqlite3* db_ = nullptr;
+  std::string path_;
+  Mode mode_ = Mode::kReadWrite;
+  StoreFiles opened_;
   struct Statements;
   std::unique_ptr<Statements> st_;  // prepared once, reused
 };

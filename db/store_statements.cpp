@@ -13,13 +13,16 @@ const std::string kSampleColumns =
     "experiment, agent, t, seq, x, y, theta, v, omega, ex, ey, u1, u2, tau_r, tau_l, "
     "true_x, true_y, true_theta, latency, overruns, mode";
 
-// Both follow the index (experiment, agent, t, seq): no sort.
+// Both follow the index (experiment, agent, t, seq), whose entries end with the rowid: no
+// sort, and a page starts right after the last row of the one before.
 const std::string kSamplesOfAgent = "SELECT " + kSampleColumns +
-                                    " FROM samples WHERE experiment = ?1 AND agent = ?2"
-                                    " AND t >= ?3 AND t <= ?4 ORDER BY agent, t, seq";
+                                    ", rowid FROM samples WHERE experiment = ?1 AND agent = ?2"
+                                    " AND t >= ?3 AND t <= ?4 AND (t, seq, rowid) > (?6, ?7, ?8)"
+                                    " ORDER BY agent, t, seq, rowid LIMIT ?9";
 const std::string kSamplesAll = "SELECT " + kSampleColumns +
-                                " FROM samples WHERE experiment = ?1"
-                                " AND t >= ?3 AND t <= ?4 ORDER BY agent, t, seq";
+                                ", rowid FROM samples WHERE experiment = ?1"
+                                " AND t >= ?3 AND t <= ?4 AND (agent, t, seq, rowid) > (?5, ?6, ?7, ?8)"
+                                " ORDER BY agent, t, seq, rowid LIMIT ?9";
 
 }  // namespace
 

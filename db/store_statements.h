@@ -28,7 +28,9 @@ struct Store::Statements {
 };
 
 // The sample cursor's query: ?1 experiment, ?2 agent (one_agent only), ?3..?4 the time
-// range; rows in (agent, t, seq) order, straight from the index.
+// range, ?5..?8 the (agent, t, seq, rowid) the page starts after (?5 not in one_agent),
+// ?9 the page's rows; rows in (agent, t, seq, rowid) order, straight from the index, the
+// rowid in column 21.
 const std::string& samples_query(bool one_agent);
 
 // The row s is on, from samples_query().
