@@ -118,13 +118,17 @@ TEST_F(WriterTest, AnnotationsReportTheirOutcome) {
   Writer w(path_);
   w.push(experiment(1));
   std::atomic<int> ok{-1}, missing{-1};
+  std::atomic<WriteOutcome::Result> missing_result{WriteOutcome::Result::kOk};
   w.push(AnnotationUpdate{1, std::string("a note"), std::vector<std::string>{"x", "y"},
-                          [&](bool good, const std::string&) { ok = good; }});
-  w.push(AnnotationUpdate{42, std::string("nope"), std::nullopt,
-                          [&](bool good, const std::string&) { missing = good; }});
+                          [&](const WriteOutcome& o) { ok = o.ok(); }});
+  w.push(AnnotationUpdate{42, std::string("nope"), std::nullopt, [&](const WriteOutcome& o) {
+                            missing_result = o.result;
+                            missing = o.ok();
+                          }});
   w.flush();
   EXPECT_EQ(ok, 1);
   EXPECT_EQ(missing, 0);
+  EXPECT_EQ(missing_result, WriteOutcome::Result::kNotFound);
   Store s = Store::open(path_, Store::Mode::kReadOnly);
   EXPECT_EQ(s.experiment(1)->notes, "a note");
   EXPECT_EQ(s.experiment(1)->tags, (std::vector<std::string>{"x", "y"}));
