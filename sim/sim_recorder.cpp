@@ -33,7 +33,8 @@ SimRecorder::SimRecorder(const std::string& db_path, const Scenario& sc, const s
     db::Store store = db::Store::open(db_path);
     id_ = store.create_experiment(e);
   }
-  writer_ = std::make_unique<db::Writer>(db_path);
+  // Offline nothing is real-time: the simulator waits for the writer rather than drop.
+  writer_ = std::make_unique<db::Writer>(db_path, db::WriterOptions{.wait_when_full = true});
   for (const AgentSpec& a : sc.agents) {
     db::AgentRecord r;
     r.experiment = id_;

@@ -1,5 +1,6 @@
 // Records an offline run in the experiment store (testbed-sim --db), the same way the
 // server records a live one, so live and offline runs are compared with the same tools.
+// Nothing is dropped: when the writer's queue is full, add() waits for it.
 #pragma once
 
 #include <memory>
