@@ -15,6 +15,7 @@ add_library(server_lib
   hub_snapshot.cpp
   api.cpp
   store_api.cpp
+  store_policy.cpp
   telemetry.cpp
   websocket_session.cpp
   scenario_api.cpp

@@ -227,6 +227,7 @@ void Hub::send_reliable(std::uint32_t robot_id, const protocol::Message& msg,
 // ---------------------------------------------------------------- housekeeping
 
 void Hub::housekeeping() {
+  watch_store();
   const std::int64_t now = monotonic_ns();
   for (RobotLink* l : registry_.sweep(now)) {
     event(experiment_of(l->name), l->name, "lost");
@@ -252,7 +253,8 @@ void Hub::housekeeping() {
   if (Experiment* e = active()) {
     if (e->status() == ExperimentStatus::kRunning) restore_leaders(*e);
     bind_and_assign(*e);
-    if (e->status() == ExperimentStatus::kCreated && e->auto_start() && e->all_assigned()) {
+    if (e->status() == ExperimentStatus::kCreated && e->auto_start() && e->all_assigned() &&
+        store_policy_.recording()) {
       const ApiReply r = start_experiment(e->id());
       if (r.status != 200) event(e, "", "start_failed", r.body);
     }
@@ -472,7 +474,7 @@ ApiReply Hub::create_experiment(sim::Scenario sc, bool auto_start, const std::st
     try {
       id = static_cast<int>(cfg_.catalog->create_experiment(rec));
     } catch (const db::DbError& err) {
-      return error(500, std::string("cannot record the experiment: ") + err.what());
+      return error(err.store_failed() ? 503 : 500, std::string("cannot record the experiment: ") + err.what());
     }
   }
   auto e = std::make_unique<Experiment>(id, std::move(sc), cfg_.time_scale, auto_start);
@@ -492,6 +494,8 @@ ApiReply Hub::start_experiment(int id) {
                           "; create a new one to run it again");
   if (Experiment* r = running(); r && r != e)
     return error(409, "experiment " + std::to_string(r->id()) + " is running; stop it first");
+  if (!store_policy_.recording())
+    return {503, {{"error", "the store cannot record: " + cfg_.store->health().error}, {"store", store_json()}}};
   if (active_id_ != id) {  // an older created experiment: take the daemons back
     active_id_ = id;
     for (auto& a : e->agents()) a.assigned = false, a.robot_id = 0;
@@ -539,6 +543,7 @@ ApiReply Hub::experiment(int id) const {
   if (!e) return error(404, "no experiment " + std::to_string(id));
   const std::int64_t now = monotonic_ns();
   json j = e->to_json(now);
+  j["store"] = store_json();
   for (auto& a : j["agents"]) {
     const RobotLink* l = registry_.by_id(a["robot_id"].get<std::uint32_t>());
     a["link"] = l ? (l->connected ? "connected" : "lost") : "absent";

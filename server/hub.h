@@ -15,6 +15,7 @@
 #include "db/writer.h"
 #include "server/experiment.h"
 #include "server/robot_registry.h"
+#include "server/store_policy.h"
 #include "server/udp_endpoint.h"
 
 namespace testbed::server {
@@ -116,6 +117,9 @@ class Hub {
   // The active experiment if robot `name` plays in it.
   Experiment* experiment_of(const std::string& name);
   void record(db::Record r);
+  // The store's health, each housekeeping tick: server/store_policy.h (hub_records.cpp).
+  void watch_store();
+  nlohmann::json store_json() const;
   void record_agents(const Experiment& e);
   void record_sample(const Experiment& e, const std::string& agent, std::uint32_t seq,
                      const protocol::State& s);
@@ -141,6 +145,7 @@ class Hub {
   std::int64_t reference_seq_ = 0;
   std::map<std::uint32_t, std::pair<double, std::uint32_t>> overrun_events_;  // robot → (t, total)
   std::function<void(const nlohmann::json&)> event_hook_;
+  StorePolicy store_policy_;
   std::function<void()> shutdown_done_;
   std::int64_t shutdown_deadline_ns_ = 0;
 };

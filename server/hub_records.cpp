@@ -8,6 +8,24 @@ namespace testbed::server {
 
 using nlohmann::json;
 
+void Hub::watch_store() {
+  if (!cfg_.store) return;
+  const db::StoreHealth h = cfg_.store->health();
+  const StoreReaction r = store_policy_.update(h);
+  Experiment* e = active();
+  if (r.recreated) event(e, "", "store_recreated", {{"incident", h.incident}});
+  if (r.failed) {
+    event(e, "", "store_failed", {{"error", h.error}, {"disk_full", h.disk_full}});
+    // Recorded when the store writes again (db::Writer keeps it), as is the stop.
+    if (Experiment* run = running()) end(*run, ExperimentStatus::kStopped, "store failed: " + h.error);
+  }
+  if (r.recovered) event(e, "", "store_recovered", {{"lost_samples", h.lost}});
+}
+
+json Hub::store_json() const {
+  return cfg_.store ? store_health_json(cfg_.store->health()) : json();
+}
+
 void Hub::record_agents(const Experiment& e) {
   const auto& specs = e.scenario().agents;
   for (std::size_t i = 0; i < specs.size(); ++i) {

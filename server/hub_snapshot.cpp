@@ -58,8 +58,14 @@ json Hub::snapshot() const {
   if (e)
     experiment = {{"id", e->id()}, {"status", to_string(e->status())}, {"t", t},
                   {"duration", e->scenario().duration}};
+  // The store's state, small: the dashboard shows a banner while it is not ok.
+  json store;
+  if (cfg_.store) {
+    const db::StoreHealth h = cfg_.store->health();
+    store = {{"ok", h.ok}, {"error", h.ok ? json() : json(h.error)}, {"recreated", h.recreated}};
+  }
   return {{"type", "snapshot"}, {"t_wall", unix_now()}, {"experiment", experiment},
-          {"robots", robots}};
+          {"robots", robots}, {"store", store}};
 }
 
 void Hub::state_arrivals(std::vector<std::int64_t>& arrivals_ns) const {

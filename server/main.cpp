@@ -66,6 +66,7 @@ struct Options {
   std::vector<std::string> allowed_origins;
   std::string key;  // --key FILE; empty: none
   bool quiet = false;
+  int db_max_pages = 0;  // --db-max-pages N (tests, not in the usage): a store full at N pages
 };
 
 struct UsageError : std::runtime_error {
@@ -113,6 +114,12 @@ Options parse(int argc, char** argv) {
     else if (a == "--allow-origin") o.allowed_origins.push_back(value());
     else if (a == "--key") o.key = value();
     else if (a == "--quiet") o.quiet = true;
+    else if (a == "--db-max-pages") {
+      const std::string v = value();
+      const auto r = std::from_chars(v.data(), v.data() + v.size(), o.db_max_pages);
+      if (r.ec != std::errc() || r.ptr != v.data() + v.size() || o.db_max_pages < 1)
+        throw UsageError("--db-max-pages: expected a whole number of pages >= 1 (got '" + v + "')");
+    }
     else if (a == "-h" || a == "--help") throw UsageError("");
     else throw UsageError("unknown option '" + a + "'");
   }
@@ -159,7 +166,7 @@ int main(int argc, char** argv) {
                    aborted ? (", " + std::to_string(aborted) +
                               " left unfinished by a previous server marked aborted").c_str()
                            : "");
-    writer = std::make_unique<db::Writer>(o.db);
+    writer = std::make_unique<db::Writer>(o.db, db::WriterOptions{.max_page_count = o.db_max_pages});
   } catch (const db::DbError& e) {
     std::fprintf(stderr, "testbed-server: --db %s: %s\n", o.db.c_str(), e.what());
     return 1;

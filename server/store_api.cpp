@@ -9,6 +9,7 @@
 #include "db/export.h"
 #include "db/stats.h"
 #include "server/scenario_api.h"
+#include "server/store_policy.h"
 
 namespace testbed::server {
 namespace {
@@ -16,7 +17,8 @@ namespace {
 namespace asio = boost::asio;
 using nlohmann::json;
 
-// This worker thread's read-only connection to the store.
+// This worker thread's read-only connection to the store; it follows the file when the
+// writer has re-created it (a store file deleted under the server).
 const db::Store& reader(const std::string& path) {
   thread_local std::optional<db::Store> store;
   thread_local std::string opened;
@@ -24,6 +26,7 @@ const db::Store& reader(const std::string& path) {
     store.emplace(db::Store::open(path, db::Store::Mode::kReadOnly));
     opened = path;
   }
+  store->follow_file();
   return *store;
 }
 
@@ -247,10 +250,14 @@ void patch(StoreApi& api, HttpRequest req, HttpReply reply) {
     }
   }
   if (!u.notes && !u.tags) return reply(json_error(400, "nothing to change: give notes and/or tags"));
-  u.done = [&api, id = *id, reply, req](bool ok, const std::string& error) {
-    if (!ok) {
-      reply(error.rfind("no experiment", 0) == 0 ? no_experiment(req) : json_error(500, error));
-      return;
+  u.done = [&api, id = *id, reply, req](const db::WriteOutcome& o) {
+    using R = db::WriteOutcome::Result;
+    switch (o.result) {
+      case R::kOk: break;
+      case R::kNotFound: return reply(no_experiment(req));
+      case R::kDiskFull: return reply(json_error(507, "not saved: the store's disk is full (" + o.error + ")"));
+      case R::kStoreFailed: return reply(json_error(503, "not saved: the store cannot write (" + o.error + ")"));
+      case R::kRefused: return reply(json_error(500, "not saved: " + o.error));
     }
     on_pool(api, reply, [id](const db::Store& s, HttpReply& reply) {
       const auto rec = s.experiment(id);
@@ -294,6 +301,11 @@ void reference(StoreApi& api, HttpRequest req, HttpReply reply) {
 }  // namespace
 
 void add_store_routes(Router& router, StoreApi& api) {
+  router.add("GET", "/api/store", [&api](const HttpRequest&) {
+    json j = store_health_json(api.writer.health());
+    j["path"] = api.db_path;
+    return json_response(200, j);
+  });
   router.add_async("GET", "/api/experiments", [&api](HttpRequest r, HttpReply rep) { list(api, std::move(r), std::move(rep)); });
   router.add_async("GET", "/api/experiments/{id}", [&api](HttpRequest r, HttpReply rep) { show(api, std::move(r), std::move(rep)); });
   router.add_async("PATCH", "/api/experiments/{id}", [&api](HttpRequest r, HttpReply rep) { patch(api, std::move(r), std::move(rep)); });

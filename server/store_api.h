@@ -22,7 +22,7 @@ struct StoreApi {
   Hub& hub;
 };
 
-// Adds GET /api/experiments (paged), GET /api/experiments/{id}, GET .../samples,
+// Adds GET /api/store, GET /api/experiments (paged), GET /api/experiments/{id}, GET .../samples,
 // GET .../events, GET .../stats and PATCH /api/experiments/{id}. `api` must outlive the router.
 void add_store_routes(Router& router, StoreApi& api);
 
