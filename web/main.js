@@ -187,6 +187,20 @@ async function estop() {
   }
 }
 
+// ---- the store -------------------------------------------------------------------------
+
+// The snapshot's `store` ({ok, error}): while the store cannot write, a banner says so
+// (the server has stopped the running experiment: nothing would be recorded).
+function show_store(store) {
+  const b = $('store-banner');
+  const failing = !!store && store.ok === false;
+  if (failing) {
+    set_text($('store-banner-text'),
+      `The experiment store cannot write (${store.error || 'unknown error'}): the running experiment was stopped and none can start until it writes again.`);
+  }
+  if (b.hidden === failing) b.hidden = !failing;
+}
+
 // ---- the token -------------------------------------------------------------------------
 
 // A change was refused with 401: say why and where the token is, and take it here.
@@ -276,13 +290,14 @@ function start() {
   const chrome = () => {
     const root = document.documentElement.style;
     const top = $('topbar').offsetHeight;
-    const banner = $('estop-banner').hidden ? 0 : $('estop-banner').offsetHeight;
+    const banner = ($('estop-banner').hidden ? 0 : $('estop-banner').offsetHeight) +
+      ($('store-banner').hidden ? 0 : $('store-banner').offsetHeight);
     const prompt = $('token-prompt').hidden ? 0 : $('token-prompt').offsetHeight;
     root.setProperty('--header-h', `${top}px`);
     root.setProperty('--chrome-h', `${top + banner + prompt + $('status-line').offsetHeight}px`);
   };
   const ro = new ResizeObserver(chrome);
-  for (const id of ['topbar', 'estop-banner', 'token-prompt', 'status-line']) ro.observe($(id));
+  for (const id of ['topbar', 'estop-banner', 'store-banner', 'token-prompt', 'status-line']) ro.observe($(id));
   chrome();
 
   app.on('current', render_header);
@@ -303,6 +318,7 @@ function start() {
       window.__testbed.latest = msg;
       app.update_current(msg.experiment);
       app.emit('snapshot', msg);
+      show_store(msg.store);
       render_header();
     },
     event: (msg) => {
@@ -314,6 +330,8 @@ function start() {
       if (msg.kind === 'estop') {
         show_estop_banner(`E-STOP at ${new Date((msg.t_wall || Date.now() / 1000) * 1000).toLocaleTimeString()}: every robot at zero torque, held until a new experiment is assigned.`, false);
       }
+      if (msg.kind === 'store_failed') show_store({ ok: false, error: msg.detail && msg.detail.error });
+      if (msg.kind === 'store_recreated') info(`Store: ${msg.detail && msg.detail.incident}`);
       if (msg.kind === 'joined' || msg.kind === 'assigned') app.refresh_robots(true);
       app.emit('event', msg);
       render_header();
