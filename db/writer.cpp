@@ -165,10 +165,10 @@ void Writer::push(Record r) {
 
 void Writer::flush() {
   std::unique_lock lock(mu_);
-  const std::uint64_t target = pushed_seq_;
+  const std::uint64_t target = pushed_seq_, round = rounds_;
   wake_ = true;
   cv_.notify_all();
-  flushed_.wait(lock, [&] { return committed_seq_ >= target; });
+  flushed_.wait(lock, [&] { return committed_seq_ >= target && rounds_ > round; });
 }
 
 std::string Writer::last_error() const {
@@ -208,6 +208,7 @@ void Writer::run() {
     {
       std::lock_guard lock(mu_);
       committed_seq_ = upto;
+      ++rounds_;
     }
     flushed_.notify_all();
     if (stopping) {

@@ -117,7 +117,9 @@ class Writer {
 
   // Never blocks on the disk, unless wait_when_full (then it waits for room).
   void push(Record r);
-  // Returns once everything pushed before has been written, or has failed to be.
+  // Returns once everything pushed before has been written, or has failed to be, and
+  // the writer has made at least one attempt since the call (records kept from failed
+  // batches included).
   void flush();
 
   std::uint64_t written() const { return written_; }
@@ -156,6 +158,7 @@ class Writer {
   std::size_t queued_bulk_ = 0;  // samples + references in queue_
   DropMap drops_;                // queue full, since the last batch
   std::uint64_t pushed_seq_ = 0, committed_seq_ = 0;
+  std::uint64_t rounds_ = 0;  // the writer's loops so far
   bool stop_ = false;
   bool wake_ = false;  // flush() asked, or the queue grew large
   std::string last_error_;
