@@ -133,7 +133,7 @@ TEST_F(WriterFaults, OfflineSimulatorRecordsEverySampleOfABigRun) {
   EXPECT_EQ(WEXITSTATUS(st), 0) << err_text;
   Store s = Store::open(path_, Store::Mode::kReadOnly);
   const std::int64_t agents = static_cast<std::int64_t>(sc["agents"].size());
-  EXPECT_EQ(s.count_samples(1), agents * 240000);
+  EXPECT_EQ(s.count_samples(1), agents * 240001);  // t = 0 to 2400 s at 100 Hz, both ends
   EXPECT_EQ(recorded_drops(s, 1), 0u);
   EXPECT_EQ(s.experiment(1)->status, "finished");
 }
