@@ -16,6 +16,7 @@
 #include "server/endpoint_probe.h"
 #include "server/experiment.h"
 #include "server/robot_registry.h"
+#include "server/store_policy.h"
 #include "server/udp_endpoint.h"
 
 namespace testbed::server {
@@ -134,6 +135,9 @@ class Hub {
   // The active experiment if robot `name` plays in it.
   Experiment* experiment_of(const std::string& name);
   void record(db::Record r);
+  // The store's health, each housekeeping tick: server/store_policy.h (hub_records.cpp).
+  void watch_store();
+  nlohmann::json store_json() const;
   void record_agents(const Experiment& e);
   void record_sample(const Experiment& e, const std::string& agent, std::uint32_t seq,
                      const protocol::State& s);
@@ -164,6 +168,7 @@ class Hub {
   std::shared_ptr<int> alive_ = std::make_shared<int>(0);  // probes' handlers outlive no hub
   std::shared_ptr<EstopRound> estop_round_;                    // the round under way, if any
   std::vector<std::shared_ptr<EstopRequest>> estop_requests_;  // recent UDP requests
+  StorePolicy store_policy_;
   std::function<void()> shutdown_done_;
   std::int64_t shutdown_deadline_ns_ = 0;
 };
