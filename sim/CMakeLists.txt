@@ -4,7 +4,8 @@ add_library(sim
   simulator.cpp
   simulated_robot.cpp
   outputs.cpp
-  svg_plot.cpp)
+  svg_plot.cpp
+  plot_series.cpp)
 target_include_directories(sim PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(sim PUBLIC control nlohmann_json::nlohmann_json)
 

@@ -104,19 +104,40 @@ nlohmann::json make_summary(const Scenario& sc, const std::vector<AgentStats>& s
           {"agents", agents}};
 }
 
-PlotCollector::PlotCollector(const Scenario& sc, const control::Trajectory& reference)
-    : ref_(reference) {
-  data_.title = sc.name;
-  for (const AgentSpec& a : sc.agents) data_.agents.push_back({a.id, a.leader, {}});
+PlotCollector::PlotCollector(const Scenario& sc, const control::Trajectory& reference,
+                             std::size_t capacity)
+    : ref_(reference),
+      title_(sc.name),
+      reference_(capacity ? capacity : plot_series_capacity(sc.agents.size()),
+                 snapshot_times(0, last_log_time(sc), PlotData{}.snapshots)) {
+  for (const AgentSpec& a : sc.agents) {
+    ids_.emplace_back(a.id, a.leader);
+    agents_.push_back(reference_);  // same capacity and snapshot instants, empty
+  }
 }
 
 void PlotCollector::add(const AgentTick& k) {
   if (k.t != last_ref_t_) {
     const auto r = ref_.sample(k.t);
-    data_.reference.push_back({k.t, r.p.x(), r.p.y(), std::atan2(r.dp.y(), r.dp.x()), 0.0});
+    reference_.add({k.t, r.p.x(), r.p.y(), std::atan2(r.dp.y(), r.dp.x()), 0.0});
     last_ref_t_ = k.t;
   }
-  data_.agents[k.agent].path.push_back({k.t, k.state.x, k.state.y, k.state.theta, k.out.e.norm()});
+  agents_[k.agent].add({k.t, k.state.x, k.state.y, k.state.theta, k.out.e.norm()});
+}
+
+PlotData PlotCollector::data() const {
+  PlotData d;
+  d.title = title_;
+  d.reference = reference_.poses();
+  for (std::size_t i = 0; i < agents_.size(); ++i)
+    d.agents.push_back({ids_[i].first, ids_[i].second, agents_[i].poses()});
+  return d;
+}
+
+std::size_t PlotCollector::poses_held() const {
+  std::size_t n = reference_.held();
+  for (const PlotSeries& s : agents_) n += s.held();
+  return n;
 }
 
 }  // namespace testbed::sim

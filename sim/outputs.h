@@ -6,6 +6,7 @@
 #include <string>
 #include <vector>
 
+#include "sim/plot_series.h"
 #include "sim/simulator.h"
 #include "sim/svg_plot.h"
 
@@ -43,16 +44,25 @@ nlohmann::json make_summary(const Scenario& scenario, const std::vector<AgentSta
 
 inline constexpr double kTheorem2GammaPrime = 0.5;
 
-// Collects the poses behind the SVG figure from the log ticks.
+// Collects the poses behind the SVG figure from the log ticks, each series (the reference
+// and every agent) decimated to plot_series_capacity(agents) poses: its memory does not
+// grow with the run's duration (issue 12.14).
 class PlotCollector {
  public:
-  PlotCollector(const Scenario& scenario, const control::Trajectory& reference);
+  // capacity: poses kept by stride per series; 0 = plot_series_capacity(agents).
+  PlotCollector(const Scenario& scenario, const control::Trajectory& reference,
+                std::size_t capacity = 0);
   void add(const AgentTick& tick);
-  const PlotData& data() const { return data_; }
+  PlotData data() const;
+  // Poses held now, over every series (at most (agents + 1) × (capacity + 11)).
+  std::size_t poses_held() const;
 
  private:
   const control::Trajectory& ref_;
-  PlotData data_;
+  std::string title_;
+  std::vector<std::pair<std::string, std::string>> ids_;  // id, leader
+  PlotSeries reference_;
+  std::vector<PlotSeries> agents_;
   double last_ref_t_ = -1;
 };
 

@@ -26,10 +26,26 @@ struct Simulator::Agent {
   long n_2nd = 0;
 };
 
+long control_tick_count(const Scenario& sc) {
+  return std::lround(sc.duration * sc.control_rate) + 1;
+}
+
+long log_tick_count(const Scenario& sc) {
+  return (control_tick_count(sc) - 1) / (sc.control_rate / sc.log_rate) + 1;
+}
+
+double tick_time(const Scenario& sc, long k) {
+  return static_cast<double>(k) * (1.0 / sc.control_rate);
+}
+
+double last_log_time(const Scenario& sc) {
+  return tick_time(sc, (log_tick_count(sc) - 1) * (sc.control_rate / sc.log_rate));
+}
+
 Simulator::Simulator(const Scenario& sc) : sc_(sc), traj_(make_trajectory(sc.reference)) {
   order_ = sc.evaluation_order();
   dt_ = 1.0 / sc.control_rate;
-  ticks_ = std::lround(sc.duration * sc.control_rate) + 1;
+  ticks_ = control_tick_count(sc);
   log_every_ = sc.control_rate / sc.log_rate;
   agents_.reserve(sc.agents.size());
   stats_.resize(sc.agents.size());
@@ -41,7 +57,7 @@ Simulator::Simulator(const Scenario& sc) : sc_(sc), traj_(make_trajectory(sc.ref
 
 Simulator::~Simulator() = default;
 
-double Simulator::time() const { return static_cast<double>(k_) * dt_; }
+double Simulator::time() const { return tick_time(sc_, k_); }
 
 const RobotState& Simulator::true_state(std::size_t agent) const {
   return agents_[agent].robot.state();

@@ -42,6 +42,16 @@ struct AgentStats {
   double max_estimate_error = 0;    // max |p̂ − p| [m] (odometry agents)
 };
 
+// Control ticks of a run: round(duration × control_rate) + 1 (t = 0 .. duration).
+long control_tick_count(const Scenario& scenario);
+// Of those, the ticks logged (every control_rate / log_rate-th, from t = 0): the rows
+// per agent of samples.csv, the poses per agent behind plot.svg.
+long log_tick_count(const Scenario& scenario);
+// The time of control tick k [s] (as Simulator::time() computes it).
+double tick_time(const Scenario& scenario, long k);
+// The time of the last logged tick [s].
+double last_log_time(const Scenario& scenario);
+
 class Simulator {
  public:
   explicit Simulator(const Scenario& scenario);

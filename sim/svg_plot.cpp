@@ -237,10 +237,8 @@ std::pair<double, double> time_span(const PlotData& d) {
 // Robots as triangles, the reference as a cross and leader links dotted at evenly spread instants.
 void snapshots(std::ostream& os, const PlotData& d, const Panel& p) {
   const auto [t0, t1] = time_span(d);
-  const int n = t1 > t0 ? d.snapshots : std::min(d.snapshots, 1);
   const double len = 0.03 * (p.x.hi - p.x.lo);
-  for (int k = 0; k < n; ++k) {
-    const double t = n == 1 ? t1 : t0 + (t1 - t0) * k / (n - 1);
+  for (const double t : snapshot_times(t0, t1, d.snapshots)) {
     const PlotPose* ref = at_time(d.reference, t);
     for (const PlotAgent& a : d.agents) {
       const PlotPose* q = at_time(a.path, t);
@@ -346,6 +344,13 @@ void legend(std::ostream& os, const PlotData& d) {
 }
 
 }  // namespace
+
+std::vector<double> snapshot_times(double t0, double t1, int snapshots) {
+  const int n = t1 > t0 ? snapshots : std::min(snapshots, 1);
+  std::vector<double> times;
+  for (int k = 0; k < n; ++k) times.push_back(n == 1 ? t1 : t0 + (t1 - t0) * k / (n - 1));
+  return times;
+}
 
 void write_svg_plot(std::ostream& os, const PlotData& data) {
   const std::string w = num(kWidth, 0), h = num(kHeight, 0);

@@ -34,4 +34,9 @@ struct PlotData {
 // Writes a complete SVG document (no external resources). Empty series are allowed.
 void write_svg_plot(std::ostream& os, const PlotData& data);
 
+// The instants [s] at which write_svg_plot draws the robots, for series spanning [t0, t1]
+// and `snapshots` instants: evenly spread from t0 to t1 (t1 alone when t1 ≤ t0). At each,
+// a series is drawn at its first pose at or after the instant (less 1e-9 s), or its last.
+std::vector<double> snapshot_times(double t0, double t1, int snapshots);
+
 }  // namespace testbed::sim
