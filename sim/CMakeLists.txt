@@ -5,7 +5,8 @@ add_library(sim
   simulated_robot.cpp
   outputs.cpp
   svg_plot.cpp
-  plot_series.cpp)
+  plot_series.cpp
+  output_estimate.cpp)
 target_include_directories(sim PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(sim PUBLIC control nlohmann_json::nlohmann_json)
 

@@ -1,5 +1,8 @@
 // testbed-sim: runs a scenario offline and writes samples.csv, summary.json, plot.svg.
+#include <sys/statvfs.h>
 #include <unistd.h>
+
+#include <chrono>
 
 #include <cstdio>
 #include <cstring>
@@ -11,8 +14,9 @@
 #include <sstream>
 #include <string>
 
-#include "sim/outputs.h"
 #include "db/store.h"
+#include "sim/output_estimate.h"
+#include "sim/outputs.h"
 #include "sim/scenario.h"
 #include "sim/sim_recorder.h"
 #include "sim/simulator.h"
@@ -21,16 +25,22 @@
 namespace {
 
 constexpr const char* kUsage =
-    "usage: testbed-sim SCENARIO.json --out DIR [--plot] [--db FILE] [--quiet]\n"
+    "usage: testbed-sim SCENARIO.json --out DIR [--plot] [--db FILE] [--max-output SIZE]\n"
+    "                   [--quiet]\n"
     "  Runs SCENARIO offline and writes DIR/samples.csv and DIR/summary.json;\n"
     "  --plot also writes DIR/plot.svg; --db also records the run in the experiment store\n"
     "  (kind offline), like the server's live runs. --out may be left out with --db.\n"
-    "  Exit codes: 0 ok, 1 run failed, 2 bad input.\n";
+    "  Before running it says how much it will write, and refuses (exit 2, nothing written)\n"
+    "  past --max-output SIZE (default 2G; suffixes K, M, G, T, powers of 1000, Ki, Mi, Gi:\n"
+    "  of 1024) or (exit 1) past the free space of the file system it writes to.\n"
+    "  Exit codes: 0 ok, 1 run failed (or too little free space), 2 bad input or over\n"
+    "  --max-output.\n";
 
 struct Options {
   std::string scenario;
   std::string out;
   std::string db;
+  std::uint64_t max_output = testbed::sim::kDefaultMaxOutput;  // [bytes]
   bool plot = false;
   bool quiet = false;
 };
@@ -54,6 +64,15 @@ std::optional<Options> parse_args(int argc, char** argv, int& exit_code) {
     } else if (a == "--db") {
       if (++i >= argc) return exit_code = usage_error("--db needs a file"), std::nullopt;
       o.db = argv[i];
+    } else if (a == "--max-output") {
+      if (++i >= argc) return exit_code = usage_error("--max-output needs a size"), std::nullopt;
+      const auto size = testbed::sim::parse_size(argv[i]);
+      if (!size)
+        return exit_code = usage_error(std::string("--max-output: expected a size such as 500M, "
+                                                   "10G or 2000000 (got '") +
+                                       argv[i] + "')"),
+               std::nullopt;
+      o.max_output = *size;
     } else if (a == "--plot") {
       o.plot = true;
     } else if (a == "--quiet") {
@@ -73,6 +92,8 @@ std::optional<Options> parse_args(int argc, char** argv, int& exit_code) {
   return o;
 }
 
+// On a terminal: a bar, the simulated time and, once a run has gone a second, the wall
+// time it still needs at its pace so far.
 class ProgressBar {
  public:
   explicit ProgressBar(bool enabled) : on_(enabled) {}
@@ -80,15 +101,48 @@ class ProgressBar {
     if (!on_) return;
     const int width = 30;
     const int filled = static_cast<int>(width * done / total);
-    std::fprintf(stderr, "\r[%.*s%*s] %3ld%%  t = %.1f / %.1f s", filled,
+    const double elapsed = std::chrono::duration<double>(Clock::now() - start_).count();
+    char eta[48] = "";
+    if (elapsed >= 1 && done > 0 && done < total)
+      std::snprintf(eta, sizeof eta, "  %.0f s to go   ",
+                    elapsed * static_cast<double>(total - done) / static_cast<double>(done));
+    std::fprintf(stderr, "\r[%.*s%*s] %3ld%%  t = %.1f / %.1f s%s", filled,
                  "##############################", width - filled, "", 100 * done / total, t,
-                 duration);
+                 duration, eta);
     if (done == total) std::fputc('\n', stderr);
   }
 
  private:
+  using Clock = std::chrono::steady_clock;
   bool on_;
+  Clock::time_point start_ = Clock::now();
 };
+
+// The folder `path` is in or will be made in: itself or its nearest existing ancestor.
+std::filesystem::path existing_folder(const std::filesystem::path& path) {
+  std::error_code ec;
+  std::filesystem::path p = std::filesystem::absolute(path, ec);
+  while (!p.empty() && !std::filesystem::is_directory(p, ec) && p != p.parent_path())
+    p = p.parent_path();
+  return p;
+}
+
+// What goes where, with the free space there; a folder statvfs cannot read is not checked.
+std::vector<testbed::sim::SpaceNeed> space_needs(const Options& o,
+                                                 const testbed::sim::OutputEstimate& e) {
+  std::vector<testbed::sim::SpaceNeed> needs;
+  auto need = [&needs](const std::string& shown, const std::filesystem::path& at,
+                       std::uint64_t bytes) {
+    struct statvfs fs{};
+    if (bytes == 0 || ::statvfs(existing_folder(at).c_str(), &fs) != 0) return;
+    needs.push_back({shown, bytes, static_cast<std::uint64_t>(fs.f_fsid),
+                     static_cast<std::uint64_t>(fs.f_bavail) * fs.f_frsize});
+  };
+  if (!o.out.empty()) need("--out " + o.out, o.out, e.dir_bytes());
+  if (!o.db.empty() && o.db != ":memory:")
+    need("--db " + o.db, std::filesystem::path(o.db).parent_path(), e.store_bytes);
+  return needs;
+}
 
 std::string read_file(const std::string& path) {
   std::ifstream f(path, std::ios::binary);
@@ -100,6 +154,20 @@ std::string read_file(const std::string& path) {
 int run(const Options& o) {
   using namespace testbed::sim;
   const Scenario sc = load_scenario_file(o.scenario);  // throws ScenarioError
+  // Before anything is written: how much will be, against --max-output and free space.
+  const OutputPlan plan{!o.out.empty(), o.plot, !o.db.empty()};
+  const OutputEstimate estimate = estimate_outputs(sc, plan);
+  if (const auto refusal = over_limit(estimate, plan, o.max_output)) {
+    std::fprintf(stderr, "testbed-sim: %s\n", refusal->c_str());
+    return 2;
+  }
+  if (const auto refusal = short_of_space(space_needs(o, estimate))) {
+    std::fprintf(stderr, "testbed-sim: %s\n", refusal->c_str());
+    return 1;
+  }
+  if (!o.quiet)
+    std::fprintf(stderr, "testbed-sim: writing about %s: %s\n",
+                 format_size(estimate.total()).c_str(), describe(estimate, plan).c_str());
   std::optional<std::filesystem::path> dir;
   if (!o.out.empty()) {
     std::filesystem::create_directories(o.out);

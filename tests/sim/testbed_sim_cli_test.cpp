@@ -3,12 +3,16 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
+
+#include "sim/output_estimate.h"
+#include "sim/scenario.h"
 
 namespace {
 
@@ -21,11 +25,13 @@ struct Result {
   std::string err;
 };
 
-// Runs testbed-sim with `args`, capturing stderr.
-Result run_sim(const std::string& args) {
+// Runs testbed-sim with `args`, capturing stderr; killed after `guard_s` seconds (a hang
+// guard: exit code 137).
+Result run_sim(const std::string& args, int guard_s = 0) {
   const fs::path errfile =
       fs::temp_directory_path() / ("testbed_sim_err_" + std::to_string(::getpid()));
-  const std::string cmd = kBin + " " + args + " 2>" + errfile.string() + " >/dev/null";
+  const std::string cmd = (guard_s > 0 ? "timeout -s KILL " + std::to_string(guard_s) + " " : "") +
+                          kBin + " " + args + " 2>" + errfile.string() + " >/dev/null";
   const int status = std::system(cmd.c_str());
   std::ifstream f(errfile);
   std::stringstream ss;
@@ -134,6 +140,95 @@ TEST_F(SimCli, UsageErrors) {
   EXPECT_NE(syntax.err.find("broken.json: "), std::string::npos) << syntax.err;
   EXPECT_FALSE(fs::exists(out));
   EXPECT_EQ(run_sim("--help").code, 0);
+}
+
+// Issue 12.14: 10^7 s of the pentagon would write ~1 TB; refused before anything is written.
+TEST_F(SimCli, ARunPastMaxOutputIsRefusedAndWritesNothing) {
+  nlohmann::json j = nlohmann::json::parse(std::ifstream(kScenarios + "circle_pentagon.json"));
+  j["duration"] = 1e7;
+  const std::string sc = write("long.json", j.dump());
+  const fs::path out = dir_ / "out", db = dir_ / "store.db";
+  const Result r = run_sim(sc + " --out " + out.string() + " --plot --db " + db.string(), 30);
+  EXPECT_EQ(r.code, 2) << r.err;
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;  // one line
+  EXPECT_EQ(r.err.rfind("testbed-sim: the outputs would take about ", 0), 0u) << r.err;
+  EXPECT_NE(r.err.find("TB"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("over the 2.0 GB limit"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("--max-output"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(out));
+  EXPECT_FALSE(fs::exists(db));
+}
+
+TEST_F(SimCli, MaxOutputRaisesTheLimit) {
+  // 2 s of the pentagon with a plot: ~0.5 MB, over 100K, within 10M.
+  nlohmann::json j = nlohmann::json::parse(std::ifstream(kScenarios + "circle_pentagon.json"));
+  j["duration"] = 2.0;
+  const std::string sc = write("short.json", j.dump());
+  const fs::path out = dir_ / "out";
+  const Result refused = run_sim(sc + " --out " + out.string() + " --plot --max-output 100K", 30);
+  EXPECT_EQ(refused.code, 2) << refused.err;
+  EXPECT_NE(refused.err.find("over the 100 kB limit"), std::string::npos) << refused.err;
+  EXPECT_FALSE(fs::exists(out));
+  const Result ok = run_sim(sc + " --out " + out.string() + " --plot --max-output 10M", 30);
+  ASSERT_EQ(ok.code, 0) << ok.err;
+  EXPECT_EQ(ok.err.rfind("testbed-sim: writing about ", 0), 0u) << ok.err;  // said beforehand
+  EXPECT_TRUE(fs::exists(out / "samples.csv"));
+  EXPECT_TRUE(fs::exists(out / "plot.svg"));
+}
+
+TEST_F(SimCli, ARunPastTheFreeSpaceIsRefusedAndWritesNothing) {
+  // Allowed by --max-output, but ~1 PB: no disk here has that free.
+  nlohmann::json j = nlohmann::json::parse(std::ifstream(kScenarios + "circle_pentagon.json"));
+  j["duration"] = 1e7;
+  j["control_rate"] = 100000;
+  j["log_rate"] = 100000;
+  const std::string sc = write("huge.json", j.dump());
+  const fs::path out = dir_ / "out" / "deeper", db = dir_ / "store.db";
+  const Result r =
+      run_sim(sc + " --out " + out.string() + " --db " + db.string() + " --max-output 15E", 30);
+  EXPECT_EQ(r.code, 1) << r.err;
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+  EXPECT_EQ(r.err.rfind("testbed-sim: --out " + out.string() + ": ", 0), 0u) << r.err;
+  EXPECT_NE(r.err.find(" free on its file system, the outputs need about "), std::string::npos)
+      << r.err;
+  EXPECT_FALSE(fs::exists(dir_ / "out"));
+  EXPECT_FALSE(fs::exists(db));
+}
+
+TEST_F(SimCli, BadMaxOutputIsAUsageError) {
+  const fs::path out = dir_ / "out";
+  for (const char* bad : {"lots", "-5M", "10X"}) {
+    const Result r =
+        run_sim(kScenarios + "corner_tracking.json --out " + out.string() + " --max-output " + bad);
+    EXPECT_EQ(r.code, 2) << bad;
+    EXPECT_EQ(r.err.rfind(std::string("testbed-sim: --max-output: expected a size such as 500M, "
+                                      "10G or 2000000 (got '") + bad + "')\n", 0),
+              0u)
+        << r.err;
+  }
+  EXPECT_EQ(run_sim(kScenarios + "corner_tracking.json --out " + out.string() + " --max-output")
+                .code,
+            2);
+  EXPECT_FALSE(fs::exists(out));
+}
+
+// The estimate testbed-sim goes by, against the files it then writes.
+TEST_F(SimCli, TheEstimateIsCloseToWhatIsWritten) {
+  const std::string sc = kScenarios + "circle_pentagon.json";
+  const fs::path out = dir_ / "out", db = dir_ / "store.db";
+  const Result r =
+      run_sim(sc + " --out " + out.string() + " --plot --db " + db.string() + " --quiet", 120);
+  ASSERT_EQ(r.code, 0) << r.err;
+  using namespace testbed::sim;
+  const OutputEstimate e = estimate_outputs(load_scenario_file(sc), {true, true, true});
+  const double csv = static_cast<double>(fs::file_size(out / "samples.csv"));
+  EXPECT_NEAR(static_cast<double>(e.csv_bytes) / csv, 1.0, 0.10) << csv;
+  EXPECT_LE(fs::file_size(out / "plot.svg"), e.plot_bytes);
+  EXPECT_LE(fs::file_size(out / "summary.json"), e.summary_bytes);
+  std::uintmax_t store = fs::file_size(db);
+  for (const char* tail : {"-wal", "-shm"})
+    if (fs::exists(db.string() + tail)) store += fs::file_size(db.string() + tail);
+  EXPECT_NEAR(static_cast<double>(e.store_bytes) / static_cast<double>(store), 1.0, 0.25) << store;
 }
 
 }  // namespace
