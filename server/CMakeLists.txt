@@ -6,6 +6,7 @@ add_library(server_lib
   http_server.cpp
   http_session.cpp
   udp_endpoint.cpp
+  bind_error.cpp
   robot_registry.cpp
   experiment.cpp
   hub.cpp

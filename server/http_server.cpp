@@ -13,6 +13,7 @@
 #include <string_view>
 #include <utility>
 
+#include "server/bind_error.h"
 #include "server/http_session.h"
 
 namespace testbed::server {
@@ -255,7 +256,9 @@ struct HttpServer::Impl : std::enable_shared_from_this<HttpServer::Impl> {
       : acceptor(io), retry(io), context(std::move(c)) {
     acceptor.open(endpoint.protocol());
     acceptor.set_option(asio::socket_base::reuse_address(true));
-    acceptor.bind(endpoint);
+    error_code ec;
+    if (acceptor.bind(endpoint, ec))  // e.g. another server on this port
+      throw BindError("HTTP", "--http-port", endpoint.address().to_string(), endpoint.port(), ec);
     acceptor.listen(asio::socket_base::max_listen_connections);
     port = acceptor.local_endpoint().port();
   }

@@ -16,6 +16,7 @@
 #include "server/access_policy.h"
 #include "server/api.h"
 #include "server/auth_token.h"
+#include "server/bind_error.h"
 #include "server/store_api.h"
 #include "server/http_server.h"
 #include "server/hub.h"
@@ -51,7 +52,9 @@ constexpr const char* kUsage =
     "  --key FILE: the lab key (readable by its owner only, at least 32 bytes): every UDP\n"
     "  datagram is signed and verified (docs/protocol.md, Authentication). Without it the\n"
     "  server binds only loopback addresses.\n"
-    "  Exit codes: 0 stopped by SIGINT/SIGTERM, 1 runtime failure, 2 bad usage.\n";
+    "  Exit codes: 0 stopped by SIGINT/SIGTERM, 1 runtime failure (among them a port in use,\n"
+    "  most often by another testbed-server: the message names the socket, UDP or HTTP, its\n"
+    "  address and port), 2 bad usage.\n";
 
 struct Options {
   std::string bind = "127.0.0.1";
@@ -146,19 +149,13 @@ int main(int argc, char** argv) {
     return 2;
   }
 
-  // The store: experiments a dead server left running are aborted now; the writer
-  // thread records everything from here on.
+  // The store; the writer thread records everything from here on. Experiments a dead
+  // server left running are marked aborted once this one has its ports (below): a second
+  // server started by mistake must not abort the first one's experiment (issue 12.15a).
   std::unique_ptr<db::Writer> writer;
   std::optional<db::Store> catalog;
   try {
     catalog.emplace(db::Store::open(o.db));
-    const int aborted = catalog->mark_unfinished_aborted(server::unix_now());
-    if (!o.quiet)
-      std::fprintf(stderr, "testbed-server: store %s: %lld experiments%s\n", o.db.c_str(),
-                   static_cast<long long>(catalog->count_experiments()),
-                   aborted ? (", " + std::to_string(aborted) +
-                              " left unfinished by a previous server marked aborted").c_str()
-                           : "");
     writer = std::make_unique<db::Writer>(o.db);
   } catch (const db::DbError& e) {
     std::fprintf(stderr, "testbed-server: --db %s: %s\n", o.db.c_str(), e.what());
@@ -227,8 +224,24 @@ int main(int argc, char** argv) {
     router.guard(server::route_guard(access));
     http.emplace(io, asio::ip::tcp::endpoint(addr, static_cast<unsigned short>(o.http_port)), router,
                  server::HttpLimits{}, &queries);
+  } catch (const server::BindError& e) {  // a port taken, most often by another server
+    std::fprintf(stderr, "testbed-server: %s\n", e.what());
+    return 1;
   } catch (const boost::system::system_error& e) {
-    std::fprintf(stderr, "testbed-server: cannot listen on %s: %s\n", o.bind.c_str(), e.what());
+    std::fprintf(stderr, "testbed-server: cannot listen on %s: %s\n", o.bind.c_str(),
+                 e.code().message().c_str());
+    return 1;
+  }
+  try {
+    const int aborted = catalog->mark_unfinished_aborted(server::unix_now());
+    if (!o.quiet)
+      std::fprintf(stderr, "testbed-server: store %s: %lld experiments%s\n", o.db.c_str(),
+                   static_cast<long long>(catalog->count_experiments()),
+                   aborted ? (", " + std::to_string(aborted) +
+                              " left unfinished by a previous server marked aborted").c_str()
+                           : "");
+  } catch (const db::DbError& e) {
+    std::fprintf(stderr, "testbed-server: --db %s: %s\n", o.db.c_str(), e.what());
     return 1;
   }
   if (!o.quiet)

@@ -3,6 +3,7 @@
 #include <cstdio>
 
 #include "protocol/clock.h"
+#include "server/bind_error.h"
 
 namespace testbed::server {
 
@@ -17,7 +18,9 @@ UdpEndpoint::UdpEndpoint(asio::io_context& io, const udp::endpoint& bind, Handle
       wall_clock_(std::move(auth.wall_clock)),
       verbose_(auth.verbose) {
   socket_.open(bind.protocol());
-  socket_.bind(bind);  // throws system_error (e.g. address in use), reported by main
+  boost::system::error_code ec;
+  if (socket_.bind(bind, ec))  // e.g. another server on this port
+    throw BindError("UDP", "--udp-port", bind.address().to_string(), bind.port(), ec);
   socket_.non_blocking(true);
   port_ = socket_.local_endpoint().port();
 }
