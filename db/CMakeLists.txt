@@ -13,7 +13,8 @@ add_library(db
   writer.cpp
   export.cpp
   stats.cpp
-  identify.cpp)
+  identify.cpp
+  terminal_text.cpp)
 target_include_directories(db PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(db PUBLIC SQLite::SQLite3 Threads::Threads nlohmann_json::nlohmann_json
                       PRIVATE Eigen3::Eigen)

@@ -16,6 +16,7 @@
 #include "db/identify.h"
 #include "db/stats.h"
 #include "db/store.h"
+#include "db/terminal_text.h"
 #include "sim/scenario.h"
 
 namespace {
@@ -83,6 +84,23 @@ std::string when(double unix_s) {
   return buf;
 }
 
+// JSON output: valid JSON whatever the store holds (control characters come out as \u00XX;
+// a byte that is not UTF-8, possible only in a store edited by hand, as U+FFFD).
+std::string dump(const json& j, int indent = 2) {
+  return j.dump(indent, ' ', false, json::error_handler_t::replace);
+}
+
+// A stored JSON column parsed; text that is not JSON (a store edited by hand) as a string,
+// never a discarded value (which would print as the invalid "<discarded>").
+json stored_json(const std::string& text) {
+  json j = json::parse(text, nullptr, false);
+  return j.is_discarded() ? json(text) : j;
+}
+
+// Stored text on the terminal: control characters escaped (issue 12.15c).
+std::string shown(const std::string& s) { return terminal_safe(s); }
+std::string shown(const json& s) { return terminal_safe(s.get<std::string>()); }
+
 json to_json(const ExperimentRecord& e) {
   return {{"id", e.id}, {"name", e.name}, {"kind", e.kind}, {"status", e.status},
           {"created", e.created}, {"started", e.started}, {"ended", e.ended},
@@ -105,7 +123,7 @@ std::string fmt(const json& v, const char* f = "%.4g") {
     return buf;
   }
   if (v.is_boolean()) return v.get<bool>() ? "yes" : "no";
-  return v.is_string() ? v.get<std::string>() : v.dump();
+  return v.is_string() ? shown(v) : dump(v, -1);
 }
 
 int cmd_list(const Store& s, bool as_json, int limit, int offset) {
@@ -115,7 +133,7 @@ int cmd_list(const Store& s, bool as_json, int limit, int offset) {
     j["agents"] = s.agents(e.id).size();
     out.push_back(j);
   }
-  if (as_json) return std::cout << out.dump(2) << "\n", 0;
+  if (as_json) return std::cout << dump(out) << "\n", 0;
   std::printf("%5s  %-24s %-8s %-9s %-19s %9s %7s\n", "id", "name", "kind", "status", "started",
               "duration", "agents");
   for (const auto& j : out) {
@@ -126,8 +144,8 @@ int cmd_list(const Store& s, bool as_json, int limit, int offset) {
                        : j["ended"].get<double>() > 0 && j["started"].get<double>() > 0
                            ? (j["ended"].get<double>() - j["started"].get<double>()) * j["time_scale"].get<double>()
                            : NAN;
-    std::printf("%5lld  %-24.24s %-8s %-9s %-19s %8ss %7d\n", j["id"].get<long long>(),
-                j["name"].get<std::string>().c_str(), j["kind"].get<std::string>().c_str(),
+    std::printf("%5lld  %s %-8s %-9s %-19s %8ss %7d\n", j["id"].get<long long>(),
+                column(j["name"].get<std::string>(), 24).c_str(), j["kind"].get<std::string>().c_str(),
                 j["status"].get<std::string>().c_str(), when(j["started"].get<double>()).c_str(),
                 fmt(std::isfinite(dur) ? json(dur) : json(), "%.1f").c_str(), j["agents"].get<int>());
   }
@@ -138,44 +156,45 @@ int cmd_list(const Store& s, bool as_json, int limit, int offset) {
 int cmd_show(const Store& s, bool as_json, std::int64_t id) {
   const ExperimentRecord e = must_get(s, id);
   json j = to_json(e);
-  j["scenario"] = json::parse(e.scenario, nullptr, false);
+  j["scenario"] = stored_json(e.scenario);
   j["agents"] = json::array();
   for (const AgentRecord& a : s.agents(id))
     j["agents"].push_back({{"agent", a.agent}, {"daemon", a.daemon}, {"plant", a.plant}, {"robot", a.robot},
                            {"leader", a.leader}, {"offset", {a.lx_off, a.ly_off}}, {"ly_comp", a.ly_comp},
-                           {"gains", json::parse(a.gains, nullptr, false)},
-                           {"params", json::parse(a.params, nullptr, false)},
+                           {"gains", stored_json(a.gains)},
+                           {"params", stored_json(a.params)},
                            {"samples", s.count_samples(id, a.agent)}});
   j["events"] = json::array();
   for (const EventRecord& ev : s.events(id))
     j["events"].push_back({{"t", ev.t}, {"agent", ev.agent ? json(*ev.agent) : json()}, {"kind", ev.kind},
-                           {"detail", json::parse(ev.detail, nullptr, false)}});
-  if (as_json) return std::cout << j.dump(2) << "\n", 0;
-  std::printf("experiment %lld: %s (%s, %s%s)\n", static_cast<long long>(id), e.name.c_str(), e.kind.c_str(),
-              e.status.c_str(), e.stop_reason.empty() ? "" : (", " + e.stop_reason).c_str());
+                           {"detail", stored_json(ev.detail)}});
+  if (as_json) return std::cout << dump(j) << "\n", 0;
+  std::printf("experiment %lld: %s (%s, %s%s)\n", static_cast<long long>(id), shown(e.name).c_str(),
+              e.kind.c_str(), e.status.c_str(),
+              e.stop_reason.empty() ? "" : (", " + shown(e.stop_reason)).c_str());
   std::printf("  created %s  started %s  ended %s  time scale %g\n", when(e.created).c_str(),
               when(e.started).c_str(), when(e.ended).c_str(), e.time_scale);
-  std::printf("  software %s (%s)\n", e.software_version.c_str(), e.git_commit.c_str());
+  std::printf("  software %s (%s)\n", shown(e.software_version).c_str(), shown(e.git_commit).c_str());
   if (!e.tags.empty()) {
     std::printf("  tags:");
-    for (const auto& t : e.tags) std::printf(" %s", t.c_str());
+    for (const auto& t : e.tags) std::printf(" %s", shown(t).c_str());
     std::printf("\n");
   }
-  if (!e.notes.empty()) std::printf("  notes: %s\n", e.notes.c_str());
+  if (!e.notes.empty()) std::printf("  notes: %s\n", shown(e.notes).c_str());
   std::printf("  %-10s %-10s %-9s %-10s %-8s %-14s %9s\n", "agent", "daemon", "plant", "leader", "ly_comp",
               "offset [m]", "samples");
   for (const auto& a : j["agents"])
-    std::printf("  %-10s %-10s %-9s %-10s %-8s %6.3f,%6.3f %9lld\n", a["agent"].get<std::string>().c_str(),
-                a["daemon"].get<std::string>().c_str(), a["plant"].get<std::string>().c_str(),
-                a["leader"].get<std::string>().c_str(), a["ly_comp"].get<std::string>().c_str(),
+    std::printf("  %-10s %-10s %-9s %-10s %-8s %6.3f,%6.3f %9lld\n", shown(a["agent"]).c_str(),
+                shown(a["daemon"]).c_str(), shown(a["plant"]).c_str(), shown(a["leader"]).c_str(),
+                shown(a["ly_comp"]).c_str(),
                 a["offset"][0].get<double>(), a["offset"][1].get<double>(), a["samples"].get<long long>());
   std::printf("  events (%zu):\n", j["events"].size());
   for (const auto& ev : j["events"]) {
-    std::string detail = ev["detail"].dump();
+    std::string detail = dump(ev["detail"], -1);
     if (detail.size() > 100) detail = detail.substr(0, 97) + "...";
     std::printf("    t=%8.3f  %-8s %-12s %s\n", ev["t"].get<double>(),
-                ev["agent"].is_null() ? "" : ev["agent"].get<std::string>().c_str(),
-                ev["kind"].get<std::string>().c_str(), detail.c_str());
+                ev["agent"].is_null() ? "" : shown(ev["agent"]).c_str(), shown(ev["kind"]).c_str(),
+                detail.c_str());
   }
   return 0;
 }
@@ -217,7 +236,7 @@ void print_stats_rows(const json& agents, const json* other) {
   std::printf("\n");
   for (const auto& [name, a] : agents.items()) {
     const json& row = other ? a["a"] : a;
-    std::printf("  %-10s", name.c_str());
+    std::printf("  %-10s", shown(name).c_str());
     for (const auto& c : cols) std::printf(" %13s", row.is_null() ? "-" : fmt(row[c[0]]).c_str());
     std::printf("\n");
     if (other) {
@@ -232,12 +251,12 @@ void print_stats_rows(const json& agents, const json* other) {
 int cmd_stats(const Store& s, bool as_json, std::int64_t id) {
   must_get(s, id);
   const json st = experiment_stats(s, id);
-  if (as_json) return std::cout << st.dump(2) << "\n", 0;
+  if (as_json) return std::cout << dump(st) << "\n", 0;
   std::printf("experiment %lld: %s (%s)   min distance between robots: %s m %s\n",
-              static_cast<long long>(id), st["name"].get<std::string>().c_str(),
+              static_cast<long long>(id), shown(st["name"]).c_str(),
               st["status"].get<std::string>().c_str(), fmt(st["min_distance"]).c_str(),
-              st["closest_pair"].is_null() ? "" : ("(" + st["closest_pair"][0].get<std::string>() + ", " +
-                                                   st["closest_pair"][1].get<std::string>() + ")").c_str());
+              st["closest_pair"].is_null() ? "" : ("(" + shown(st["closest_pair"][0]) + ", " +
+                                                   shown(st["closest_pair"][1]) + ")").c_str());
   print_stats_rows(st["agents"], nullptr);
   return 0;
 }
@@ -246,10 +265,10 @@ int cmd_compare(const Store& s, bool as_json, std::int64_t a, std::int64_t b) {
   must_get(s, a);
   must_get(s, b);
   const json c = compare_stats(experiment_stats(s, a), experiment_stats(s, b));
-  if (as_json) return std::cout << c.dump(2) << "\n", 0;
+  if (as_json) return std::cout << dump(c) << "\n", 0;
   std::printf("experiment %lld (%s) vs %lld (%s); min distance %s m vs %s m\n", static_cast<long long>(a),
-              c["a"]["name"].get<std::string>().c_str(), static_cast<long long>(b),
-              c["b"]["name"].get<std::string>().c_str(), fmt(c["a"]["min_distance"]).c_str(),
+              shown(c["a"]["name"]).c_str(), static_cast<long long>(b), shown(c["b"]["name"]).c_str(),
+              fmt(c["a"]["min_distance"]).c_str(),
               fmt(c["b"]["min_distance"]).c_str());
   print_stats_rows(c["agents"], &c);
   return 0;
@@ -272,7 +291,7 @@ std::string pad(const std::string& s, std::size_t width, bool right = true) {
 void print_identification(const Identification& id, const ExperimentRecord& e,
                           const std::string& agent) {
   std::printf("experiment %lld (%s), agent %s: %d samples, t = %.3f to %.3f s\n",
-              static_cast<long long>(e.id), e.name.c_str(), agent.c_str(), id.samples, id.t0,
+              static_cast<long long>(e.id), shown(e.name).c_str(), shown(agent).c_str(), id.samples, id.t0,
               id.t1);
   std::printf("  inputs: %s; %s; windows of %.3g s\n",
               id.input == "torques" ? "u1, u2 from the wheel torques and the stored l, r"
@@ -347,7 +366,7 @@ int cmd_identify(const Store& s, bool as_json, std::int64_t id, const std::strin
     j["experiment"] = id;
     j["agent"] = a.agent;
     j["robot_file"] = r.ok() && !out_path.empty() ? json(out_path) : json();
-    std::cout << j.dump(2) << "\n";
+    std::cout << dump(j) << "\n";
   } else {
     print_identification(r, e, a.agent);
   }
@@ -360,7 +379,7 @@ int cmd_identify(const Store& s, bool as_json, std::int64_t id, const std::strin
     write_robot_file(r, a, out_path);
     if (!as_json)
       std::printf("  wrote %s: robot %s with the identified m, eta, J, gamma\n",
-                  out_path.c_str(), a.robot.c_str());
+                  out_path.c_str(), shown(a.robot).c_str());
   }
   return 0;
 }

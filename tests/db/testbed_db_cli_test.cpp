@@ -9,6 +9,8 @@
 #include <sstream>
 #include <string>
 
+#include "db/store.h"
+
 namespace {
 
 namespace fs = std::filesystem;
@@ -165,6 +167,64 @@ TEST_F(DbCli, BadUsageExitsTwo) {
     EXPECT_NE(r.err.find("usage:"), std::string::npos) << args;
   }
   EXPECT_EQ(db("--help").code, 0);
+}
+
+// Issue 12.15c: a run name with a NUL and an escape sequence, notes with a newline and a
+// byte that is not UTF-8 (a store edited by hand). The text output shows them escaped, in
+// full and in the column's width; --json stays valid JSON and keeps the name exact.
+TEST_F(DbCli, ControlCharactersInNamesAreShownEscapedAndJsonStaysValid) {
+  const std::string path = (dir_ / "names.db").string();
+  const std::string name("run\0hidden\x1b[31mred", 18);
+  {
+    testbed::db::Store store = testbed::db::Store::open(path);
+    testbed::db::ExperimentRecord e;
+    e.name = name;
+    e.kind = "offline";
+    e.notes = std::string("line one\nline two \xff\x9b" "2J");
+    e.tags = {"tag\x07"};
+    store.create_experiment(e);
+  }
+  const CliResult list = run("testbed-db", "--db " + path + " list");
+  ASSERT_EQ(list.code, 0) << list.err;
+  EXPECT_NE(list.out.find("    1  run\\0hidden\\x1b[31mred   offline  created "), std::string::npos)
+      << list.out;
+  for (char c : list.out) EXPECT_TRUE(c == '\n' || (c >= 0x20 && c < 0x7f)) << int(c);
+
+  const CliResult show = run("testbed-db", "--db " + path + " show 1");
+  ASSERT_EQ(show.code, 0) << show.err;
+  EXPECT_NE(show.out.find("experiment 1: run\\0hidden\\x1b[31mred (offline, created)"),
+            std::string::npos)
+      << show.out;
+  EXPECT_NE(show.out.find("  tags: tag\\x07\n"), std::string::npos) << show.out;
+  EXPECT_NE(show.out.find("  notes: line one\\nline two \\xff\\x9b2J\n"), std::string::npos)
+      << show.out;
+  for (char c : show.out) EXPECT_TRUE(c == '\n' || (c >= 0x20 && c < 0x7f)) << int(c);
+
+  const CliResult j = run("testbed-db", "--db " + path + " --json list");
+  ASSERT_EQ(j.code, 0) << j.err;
+  const json parsed = json::parse(j.out);  // throws on invalid JSON
+  EXPECT_EQ(parsed[0]["name"], name);
+  const CliResult js = run("testbed-db", "--db " + path + " --json show 1");
+  ASSERT_EQ(js.code, 0) << js.err;
+  const json shown = json::parse(js.out);
+  EXPECT_EQ(shown["name"], name);
+  EXPECT_EQ(shown["scenario"], "");  // not JSON: given as the text it is
+  EXPECT_EQ(shown["notes"], "line one\nline two \xef\xbf\xbd\xef\xbf\xbd" "2J");  // U+FFFD
+}
+
+// A long name is cut to its column without cutting an escape in two.
+TEST_F(DbCli, LongNamesAreCutToTheirColumn) {
+  const std::string path = (dir_ / "long.db").string();
+  {
+    testbed::db::Store store = testbed::db::Store::open(path);
+    testbed::db::ExperimentRecord e;
+    e.name = "a-rather-long-run-name\x1b" "xyz";  // the escape would straddle column 24
+    e.kind = "offline";
+    store.create_experiment(e);
+  }
+  const CliResult list = run("testbed-db", "--db " + path + " list");
+  ASSERT_EQ(list.code, 0) << list.err;
+  EXPECT_NE(list.out.find("    1  a-rather-long-run-name   offline"), std::string::npos) << list.out;
 }
 
 }  // namespace
