@@ -7,6 +7,7 @@ add_library(server_lib
   http_admission.cpp
   http_session.cpp
   udp_endpoint.cpp
+  bind_error.cpp
   robot_registry.cpp
   endpoint_probe.cpp
   experiment.cpp

@@ -5,6 +5,7 @@
 #include <cstdio>
 
 #include "protocol/clock.h"
+#include "server/bind_error.h"
 
 namespace testbed::server {
 
@@ -19,7 +20,9 @@ UdpEndpoint::UdpEndpoint(asio::io_context& io, const udp::endpoint& bind, Handle
       wall_clock_(std::move(auth.wall_clock)),
       verbose_(auth.verbose) {
   socket_.open(bind.protocol());
-  socket_.bind(bind);  // throws system_error (e.g. address in use), reported by main
+  boost::system::error_code ec;
+  if (socket_.bind(bind, ec))  // e.g. another server on this port
+    throw BindError("UDP", "--udp-port", bind.address().to_string(), bind.port(), ec);
   socket_.non_blocking(true);
   // Room for the datagrams of every robot while the io thread is busy elsewhere for a
   // moment: the default (208 KiB) holds a few hundred. SO_RCVBUFFORCE passes
