@@ -1,6 +1,7 @@
 #include "control/controller.h"
 
 #include <algorithm>
+#include <charconv>
 #include <cmath>
 #include <cstdio>
 #include <stdexcept>
@@ -13,9 +14,9 @@ using Eigen::Matrix2d;
 using Eigen::Vector2d;
 
 [[noreturn]] void bad(const char* field, const std::string& rule, double got) {
-  char buf[64];
-  std::snprintf(buf, sizeof buf, "%.17g", got);
-  throw std::invalid_argument(std::string(field) + ": " + rule + " (got " + buf + ")");
+  char buf[32];  // the shortest text that reads back as `got`
+  const std::string g(buf, std::to_chars(buf, buf + sizeof buf, got).ptr);
+  throw std::invalid_argument(std::string(field) + ": " + rule + " (got " + g + ")");
 }
 
 constexpr double kTiny = 1e-12;
@@ -23,9 +24,11 @@ constexpr double kTiny = 1e-12;
 }  // namespace
 
 void Gains::validate() const {
-  if (!(std::isfinite(Ke) && Ke > 0)) bad("Ke", "must be > 0", Ke);
-  if (!(std::isfinite(Kz) && Kz > 0)) bad("Kz", "must be > 0", Kz);
-  if (!(std::isfinite(L) && L > 0)) bad("L", "must be > 0", L);
+  // Gains beyond 1000 1/s are faster than any robot's loop; L keeps LX >= 1 mm, so that
+  // J / LX and LY / LX stay finite (docs/scenarios.md, "Bounds").
+  if (!(Ke >= 0.001 && Ke <= 1000)) bad("Ke", "must be in 0.001..1000 1/s", Ke);
+  if (!(Kz >= 0.001 && Kz <= 1000)) bad("Kz", "must be in 0.001..1000 1/s", Kz);
+  if (!(L >= 0.001 && L <= 10)) bad("L", "must be in 0.001..10 m", L);
 }
 
 void FollowerConfig::validate() const {

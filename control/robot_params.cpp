@@ -1,7 +1,6 @@
 #include "control/robot_params.h"
 
-#include <cmath>
-#include <cstdio>
+#include <charconv>
 #include <stdexcept>
 #include <string>
 
@@ -10,23 +9,26 @@ namespace {
 
 void require(bool ok, const char* field, const char* rule, double got) {
   if (!ok) {
-    char buf[64];
-    std::snprintf(buf, sizeof buf, "%.17g", got);
-    throw std::invalid_argument(std::string(field) + ": must be " + rule + " (got " + buf + ")");
+    char buf[32];  // the shortest text that reads back as `got`
+    const std::string g(buf, std::to_chars(buf, buf + sizeof buf, got).ptr);
+    throw std::invalid_argument(std::string(field) + ": must be " + rule + " (got " + g + ")");
   }
 }
 
 }  // namespace
 
 void RobotParams::validate() const {
-  require(std::isfinite(m) && m > 0, "m", "> 0", m);
-  require(std::isfinite(J) && J > 0, "J", "> 0", J);
-  require(std::isfinite(eta) && eta >= 0, "eta", ">= 0", eta);
-  require(std::isfinite(gamma) && gamma >= 0, "gamma", ">= 0", gamma);
-  require(std::isfinite(l) && l > 0, "l", "> 0", l);
-  require(std::isfinite(r) && r > 0, "r", "> 0", r);
+  // Wide enough for a 20 g swarm robot and a 10 t vehicle; narrow enough that the law's
+  // divisions (by m, J, l, r, LX) and products stay finite (docs/scenarios.md, "Bounds").
+  require(m >= 0.01 && m <= 1e4, "m", "in 0.01..10000 kg", m);
+  require(J >= 1e-6 && J <= 1e4, "J", "in 1e-06..10000 kg m^2", J);
+  require(eta >= 0 && eta <= 1e4, "eta", "in 0..10000 kg/s", eta);
+  require(gamma >= 0 && gamma <= 1e4, "gamma", "in 0..10000 kg m^2/s", gamma);
+  require(l >= 0.005 && l <= 5, "l", "in 0.005..5 m", l);
+  require(r >= 0.001 && r <= 2, "r", "in 0.001..2 m", r);
   if (max_torque)
-    require(std::isfinite(*max_torque) && *max_torque > 0, "max_torque", "> 0", *max_torque);
+    require(*max_torque >= 0.001 && *max_torque <= 1e4, "max_torque", "in 0.001..10000 N m",
+            *max_torque);
 }
 
 RobotParams agent1_params() {

@@ -20,7 +20,12 @@ namespace {
 using nlohmann::json;
 
 constexpr double kMaxDuration = 1e7;  // [s]; keeps tick counts far from overflow
-constexpr int kMaxControlRate = 100000, kMaxSubsteps = 1000, kMaxStreamRate = 1000;
+constexpr int kMaxSubsteps = 1000, kMaxStreamRate = 1000;
+constexpr double kMaxHeading = 360;     // |heading| in a file [degrees]
+constexpr double kMaxTurnRate = 10;     // |ωd| of a circle, c of a lemniscate [rad/s]
+constexpr int kMaxTicksPerRev = 1 << 24;  // a 24-bit encoder, the finest made
+constexpr double kMaxOdometryError = 0.01;  // |zeta|, noise [m per period per wheel]
+constexpr int kSplineSamplesPerSegment = 16;  // where a waypoint spline's speed is checked
 constexpr std::size_t kMaxNameLength = 32;
 constexpr std::size_t kMaxAgents = 256;  // as many as testbed-server takes daemons (max_robots)
 
@@ -41,6 +46,11 @@ bool valid_name(const std::string& s) {
     return (c >= 'A' && c <= 'Z') || (c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') || c == '_' ||
            c == '-';
   });
+}
+
+// "lo..hi unit", the form of every range in a message.
+std::string range(double lo, double hi, std::string_view unit) {
+  return num(lo) + ".." + num(hi) + (unit.empty() ? "" : " ") + std::string(unit);
 }
 
 std::string agent_path(std::size_t i, const char* field) {
@@ -114,7 +124,24 @@ class Reader {
     if (!(v >= 0)) fail("must be >= 0 (got " + num(v) + ")");
     return v;
   }
-  double degrees() const { return number() * std::numbers::pi / 180.0; }
+  // A number in [lo, hi] (unit for the message).
+  double number_in(double lo, double hi, std::string_view unit) const {
+    const double v = number();
+    if (!(v >= lo && v <= hi)) fail("must be in " + range(lo, hi, unit) + " (got " + num(v) + ")");
+    return v;
+  }
+  // A number > 0 and <= hi.
+  double positive_up_to(double hi, std::string_view unit) const {
+    const double v = positive();
+    if (v > hi)
+      fail("must be <= " + num(hi) + (unit.empty() ? "" : " ") + std::string(unit) + " (got " +
+           num(v) + ")");
+    return v;
+  }
+  // A heading in degrees within ±kMaxHeading, in radians.
+  double degrees() const {
+    return number_in(-kMaxHeading, kMaxHeading, "degrees") * std::numbers::pi / 180.0;
+  }
   long long whole() const {
     if (j_.is_number_unsigned() && j_.get<std::uint64_t>() > LLONG_MAX) fail("number too large");
     if (j_.is_number_integer()) return j_.get<long long>();
@@ -126,9 +153,8 @@ class Reader {
   int whole_in(int lo, int hi) const {
     const long long v = whole();
     if (v < lo || v > hi)
-      fail((hi == INT_MAX ? "must be >= " + std::to_string(lo)
-                          : "must be in " + std::to_string(lo) + ".." + std::to_string(hi)) +
-           " (got " + std::to_string(v) + ")");
+      fail("must be in " + std::to_string(lo) + ".." + std::to_string(hi) + " (got " +
+           std::to_string(v) + ")");
     return static_cast<int>(v);
   }
   std::string string() const {
@@ -149,8 +175,23 @@ class Reader {
     }
     return v;
   }
+  // Element `name` = v of an array read by numbers(), within [lo, hi].
+  void element_in(const char* name, double v, double lo, double hi, std::string_view unit) const {
+    if (!(v >= lo && v <= hi))
+      fail(std::string(name) + " must be in " + range(lo, hi, unit) + " (got " + num(v) + ")");
+  }
+  // [x, y] within ±kMaxPosition.
+  Eigen::Vector2d position() const {
+    const auto v = numbers(2, "[x, y]");
+    element_in("x", v[0], -kMaxPosition, kMaxPosition, "m");
+    element_in("y", v[1], -kMaxPosition, kMaxPosition, "m");
+    return {v[0], v[1]};
+  }
   control::Pose2 pose() const {
     const auto v = numbers(3, "[x, y, heading_deg]");
+    element_in("x", v[0], -kMaxPosition, kMaxPosition, "m");
+    element_in("y", v[1], -kMaxPosition, kMaxPosition, "m");
+    element_in("heading", v[2], -kMaxHeading, kMaxHeading, "degrees");
     return {v[0], v[1], v[2] * std::numbers::pi / 180.0};
   }
 
@@ -188,8 +229,10 @@ void parse_timing(const Reader& r, Scenario& s) {
 }
 
 void parse_live(const Reader& r, Scenario& s) {
-  if (auto v = r.get("hold_timeout")) s.hold_timeout = v->positive();
-  if (auto v = r.get("stop_timeout")) s.stop_timeout = v->positive();
+  if (auto v = r.get("hold_timeout"))
+    s.hold_timeout = v->number_in(kMinTimeout, kMaxHoldTimeout, "s");
+  if (auto v = r.get("stop_timeout"))
+    s.stop_timeout = v->number_in(kMinTimeout, kMaxStopTimeout, "s");
   if (s.hold_timeout > s.stop_timeout) {  // one of them is in the file: the defaults agree
     if (auto v = r.get("hold_timeout"))
       v->fail("must be <= stop_timeout " + num(s.stop_timeout) + " s (got " + num(s.hold_timeout) +
@@ -244,31 +287,39 @@ void parse_robots(const Reader& r, Scenario& s) {
 void parse_circle_or_line(const Reader& r, ReferenceSpec& ref) {
   if (ref.type == ReferenceType::kCircle) {
     r.expect_object({"type", "speed", "turn_rate", "start"});
-    ref.turn_rate = r.at("turn_rate").number();
+    ref.turn_rate = r.at("turn_rate").number_in(-kMaxTurnRate, kMaxTurnRate, "rad/s");
   } else {
     r.expect_object({"type", "speed", "start"});
   }
-  ref.speed = r.at("speed").non_negative();
+  ref.speed = r.at("speed").number_in(0, kMaxSpeed, "m/s");
   if (auto v = r.get("start")) ref.start = v->pose();
 }
 
 void parse_lemniscate(const Reader& r, ReferenceSpec& ref) {
   r.expect_object({"type", "a", "c"});
-  ref.a = r.at("a").positive();
-  ref.c = r.at("c").positive();
+  ref.a = r.at("a").positive_up_to(kMaxPosition, "m");
+  const Reader c = r.at("c");
+  ref.c = c.positive_up_to(kMaxTurnRate, "rad/s");
+  if (ref.a * ref.c > kMaxSpeed)  // its speed peaks at a·c, on the x axis
+    c.fail("peak speed a*c = " + num(ref.a * ref.c) + " m/s must be <= " + num(kMaxSpeed) +
+           " m/s");
 }
 
-void parse_corner(const Reader& r, ReferenceSpec& ref) {
+void parse_corner(const Reader& r, double duration, ReferenceSpec& ref) {
   r.expect_object({"type", "corner", "in_heading", "out_heading", "t_corner", "k"});
-  if (auto v = r.get("corner")) {
-    const auto c = v->numbers(2, "[x, y]");
-    ref.corner = {c[0], c[1]};
-  }
+  if (auto v = r.get("corner")) ref.corner = v->position();
   ref.in_heading = r.at("in_heading").degrees();
   ref.out_heading = r.at("out_heading").degrees();
-  ref.t_corner = r.at("t_corner").non_negative();
+  ref.t_corner = r.at("t_corner").number_in(0, kMaxDuration, "s");
   ref.k = 0.015625;
-  if (auto v = r.get("k")) ref.k = v->positive();
+  const std::optional<Reader> k = r.get("k");
+  if (k) ref.k = k->positive();
+  // s(t) = k (t − tc)⁴: the speed 4 k |t − tc|³ peaks at t = 0 or at the end.
+  const double far = std::max(ref.t_corner, duration - ref.t_corner);
+  const double peak = 4 * ref.k * far * far * far;
+  if (peak > kMaxSpeed)
+    (k ? *k : r).fail("peak speed 4*k*max(t_corner, duration - t_corner)^3 = " + num(peak) +
+                      " m/s must be <= " + num(kMaxSpeed) + " m/s");
 }
 
 void parse_waypoints(const Reader& r, double duration, ReferenceSpec& ref) {
@@ -276,12 +327,26 @@ void parse_waypoints(const Reader& r, double duration, ReferenceSpec& ref) {
   const Reader pts = r.at("points");
   if (!pts.value().is_array()) pts.fail("expected [[t, x, y], ...]");
   for (std::size_t i = 0; i < pts.value().size(); ++i) {
-    const auto p = pts[i].numbers(3, "[t, x, y]");
+    const Reader pt = pts[i];
+    const auto p = pt.numbers(3, "[t, x, y]");
+    pt.element_in("t", p[0], 0, kMaxDuration, "s");
+    pt.element_in("x", p[1], -kMaxPosition, kMaxPosition, "m");
+    pt.element_in("y", p[2], -kMaxPosition, kMaxPosition, "m");
     ref.points.push_back({p[0], p[1], p[2]});
   }
   // Building the spline is the check: beyond validate_waypoints, its system can be singular
   // (times too close for the values), which make_trajectory would only find later.
-  r.validated([&] { control::WaypointTrajectory check(ref.points); });
+  std::optional<control::WaypointTrajectory> spline;
+  r.validated([&] { spline.emplace(ref.points); });
+  // Its speed, at the knots and at kSplineSamplesPerSegment points of every segment.
+  for (std::size_t i = 0; i + 1 < ref.points.size(); ++i)
+    for (int j = 0; j <= kSplineSamplesPerSegment; ++j) {
+      const double t0 = ref.points[i].t, t1 = ref.points[i + 1].t;
+      const double speed = spline->sample(t0 + (t1 - t0) * j / kSplineSamplesPerSegment).dp.norm();
+      if (!(speed <= kMaxSpeed))
+        pts[i + 1].fail("the spline's speed reaches " + num(speed) + " m/s before this point; must be <= " +
+                        num(kMaxSpeed) + " m/s");
+    }
   if (ref.points.front().t != 0)
     pts[0].fail("first waypoint time must be 0 (got " + num(ref.points.front().t) + ")");
   if (ref.points.back().t < duration)
@@ -302,7 +367,7 @@ ReferenceSpec parse_reference(const Reader& r, double duration) {
     parse_lemniscate(r, ref);
   } else if (t == "corner") {
     ref.type = ReferenceType::kCorner;
-    parse_corner(r, ref);
+    parse_corner(r, duration, ref);
   } else if (t == "waypoints") {
     ref.type = ReferenceType::kWaypoints;
     parse_waypoints(r, duration, ref);
@@ -323,6 +388,8 @@ control::FollowerConfig parse_follower(const Reader& r, const control::Gains& ga
   control::FollowerConfig f;
   if (auto v = r.get("offset")) {
     const auto o = v->numbers(2, "[Lxoff, Lyoff]");
+    v->element_in("Lxoff", o[0], 0, kMaxOffset, "m");
+    v->element_in("Lyoff", o[1], -kMaxOffset, kMaxOffset, "m");
     f.lx_off = o[0];
     f.ly_off = o[1];
   }
@@ -341,9 +408,9 @@ control::FollowerConfig parse_follower(const Reader& r, const control::Gains& ga
 OdometrySpec parse_odometry(const Reader& r) {
   r.expect_object({"ticks_per_rev", "zeta", "noise", "fix_every", "seed"});
   OdometrySpec o;
-  if (auto v = r.get("ticks_per_rev")) o.encoder.ticks_per_rev = v->whole_in(0, INT_MAX);
-  if (auto v = r.get("zeta")) o.encoder.zeta = v->number();
-  if (auto v = r.get("noise")) o.encoder.noise = v->number();
+  if (auto v = r.get("ticks_per_rev")) o.encoder.ticks_per_rev = v->whole_in(0, kMaxTicksPerRev);
+  if (auto v = r.get("zeta")) o.encoder.zeta = v->number_in(-kMaxOdometryError, kMaxOdometryError, "m");
+  if (auto v = r.get("noise")) o.encoder.noise = v->number_in(0, kMaxOdometryError, "m");
   if (auto v = r.get("fix_every")) o.fix_every = v->whole_in(0, INT_MAX);
   if (auto v = r.get("seed")) {
     if (v->value().is_number_unsigned())

@@ -18,6 +18,23 @@
 
 namespace testbed::sim {
 
+// Bounds of the fields a scenario sets (docs/scenarios.md, "Bounds"), beyond those below.
+// The wire carries rates in 16 bits and a robot's loop runs at a few kHz at most.
+inline constexpr int kMaxControlRate = 10000;   // control_rate, log_rate [Hz]
+inline constexpr double kMinTimeout = 0.001;    // hold_timeout, stop_timeout [s]
+inline constexpr double kMaxHoldTimeout = 1.0;  // [s] of experiment time
+inline constexpr double kMaxStopTimeout = 2.0;  // [s] of experiment time
+inline constexpr double kMaxPosition = 1e4;     // |x|, |y| of every position in a file [m]
+inline constexpr double kMaxOffset = 100;       // |Lxoff|, |Lyoff| [m]
+inline constexpr double kMaxSpeed = 20;         // the reference's speed, at its peak [m/s]
+
+// hold_timeout and stop_timeout [s] within their bounds, hold <= stop: what a scenario
+// may set, and what a daemon takes in an ASSIGN.
+inline bool live_timeouts_valid(double hold, double stop) {
+  return hold >= kMinTimeout && hold <= kMaxHoldTimeout && stop >= kMinTimeout &&
+         stop <= kMaxStopTimeout && hold <= stop;
+}
+
 // A bad scenario. what() is one line naming the source and the field:
 //   "scenario.json: agents[2].offset: expected [Lxoff, Lyoff]"
 class ScenarioError : public std::runtime_error {

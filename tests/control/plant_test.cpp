@@ -35,7 +35,7 @@ TEST(RobotParams, ValidationNamesTheField) {
     p.validate();
     FAIL();
   } catch (const std::invalid_argument& e) {
-    EXPECT_STREQ(e.what(), "m: must be > 0 (got -1)");
+    EXPECT_STREQ(e.what(), "m: must be in 0.01..10000 kg (got -1)");
   }
   p = agent1_params();
   p.max_torque = 0;

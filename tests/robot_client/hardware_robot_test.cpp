@@ -73,7 +73,7 @@ TEST(HardwareRobot, BadFilesNameTheField) {
   EXPECT_EQ(error_of(j), "robot.json: wheels: unknown key");
   j = agent1_file();
   j["m"] = -1;
-  EXPECT_EQ(error_of(j), "robot.json: m: must be > 0 (got -1)");
+  EXPECT_EQ(error_of(j), "robot.json: m: must be in 0.01..10000 kg (got -1)");
   EXPECT_EQ(error_of(json::array()), "robot.json: expected an object");
 }
 
