@@ -1,6 +1,7 @@
 // testbed-sim: runs a scenario offline and writes samples.csv, summary.json, plot.svg.
 #include <unistd.h>
 
+#include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <exception>
@@ -97,6 +98,23 @@ std::string read_file(const std::string& path) {
   return ss.str();
 }
 
+// "agents[0] (a1): final_error" for the first non-finite number of a summary (JSON writes
+// them as null), or "" if every one is finite.
+std::string first_non_finite(const nlohmann::json& summary) {
+  const auto& agents = summary["agents"];
+  for (std::size_t i = 0; i < agents.size(); ++i) {
+    const std::string where =
+        "agents[" + std::to_string(i) + "] (" + agents[i]["id"].get<std::string>() + "): ";
+    for (const auto& [key, v] : agents[i].items()) {
+      if (v.is_number_float() && !std::isfinite(v.get<double>())) return where + key;
+      if (v.is_object())
+        for (const auto& [k2, v2] : v.items())
+          if (v2.is_number_float() && !std::isfinite(v2.get<double>())) return where + key + "." + k2;
+    }
+  }
+  return "";
+}
+
 int run(const Options& o) {
   using namespace testbed::sim;
   const Scenario sc = load_scenario_file(o.scenario);  // throws ScenarioError
@@ -126,6 +144,11 @@ int run(const Options& o) {
   if (csv) csv->close();
 
   const nlohmann::json summary = make_summary(sc, sim.stats());
+  // A run that went to inf or NaN has no results: it failed, whatever it wrote so far.
+  if (const std::string bad = first_non_finite(summary); !bad.empty())
+    throw std::runtime_error(o.scenario + ": " + bad +
+                             " is not finite: the run diverged (samples.csv shows where); no "
+                             "summary written");
   if (dir) std::ofstream((*dir / "summary.json").string()) << summary.dump(2) << "\n";
   if (dir && o.plot) {
     std::ofstream svg((*dir / "plot.svg").string());

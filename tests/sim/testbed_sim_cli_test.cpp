@@ -118,6 +118,54 @@ TEST_F(SimCli, BadScenarioIsOneLineExitTwoAndWritesNothing) {
   EXPECT_FALSE(fs::exists(out));
 }
 
+// Issue 12, item 8: finite but absurd values ran, and exited 0 with null results.
+TEST_F(SimCli, AbsurdValuesAreBadInputExitTwo) {
+  const nlohmann::json base = nlohmann::json::parse(std::ifstream(kScenarios + "circle_pentagon.json"));
+  struct Case {
+    const char* pointer;
+    double value;
+    const char* message;
+  };
+  const Case cases[] = {
+      {"/gains/Ke", 1e300, "gains.Ke: must be in 0.001..1000 1/s (got 1e+300)"},
+      {"/reference/speed", 1e300, "reference.speed: must be in 0..20 m/s (got 1e+300)"},
+      {"/agents/0/offset/1", 1e300, "agents[0].offset: Lyoff must be in -100..100 m (got 1e+300)"},
+      {"/stop_timeout", 1e300, "stop_timeout: must be in 0.001..2 s (got 1e+300)"},
+      {"/control_rate", 70000, "control_rate: must be in 1..10000 (got 70000)"},
+  };
+  for (const Case& c : cases) {
+    nlohmann::json j = base;
+    j[nlohmann::json::json_pointer(c.pointer)] = c.value;
+    const std::string sc = write("absurd.json", j.dump());
+    const fs::path out = dir_ / "out";
+    const Result r = run_sim(sc + " --out " + out.string());
+    EXPECT_EQ(r.code, 2) << c.pointer;
+    EXPECT_EQ(r.err, sc + ": " + c.message + "\n") << c.pointer;
+    EXPECT_FALSE(fs::exists(out)) << c.pointer;
+  }
+}
+
+// Within every bound, a run can still diverge numerically (gains far above what a 1 Hz loop
+// can take, a plant too stiff for its RK4 step): an error with a message, never exit 0
+// with null results.
+TEST_F(SimCli, ADivergedRunIsAnErrorNotNullResults) {
+  nlohmann::json j = nlohmann::json::parse(R"({
+    "name": "diverges", "duration": 100, "control_rate": 1,
+    "gains": {"Ke": 1000, "Kz": 1000},
+    "robots": {"stiff": {"m": 0.01, "J": 1e-6, "eta": 10000, "gamma": 10000, "l": 0.2, "r": 0.1}},
+    "reference": {"type": "circle", "speed": 0.5, "turn_rate": 0.1},
+    "agents": [{"id": "a1", "robot": "stiff", "leader": "reference", "start": [0.3, -1.5, 0],
+                "offset": [0.5, 0.8]}]
+  })");
+  const std::string sc = write("diverges.json", j.dump());
+  const fs::path out = dir_ / "out";
+  const Result r = run_sim(sc + " --out " + out.string() + " --quiet");
+  EXPECT_EQ(r.code, 1) << r.err;
+  EXPECT_NE(r.err.find("diverges.json: agents[0] (a1): "), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("is not finite: the run diverged"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(out / "summary.json"));
+}
+
 TEST_F(SimCli, UsageErrors) {
   const fs::path out = dir_ / "out";
   EXPECT_EQ(run_sim("").code, 2);
