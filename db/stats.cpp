@@ -10,12 +10,27 @@ namespace {
 
 using nlohmann::json;
 
+// Why an agent has no error statistics, when none of its samples carries a tracking error.
+constexpr const char* kNoSamples = "no samples";
+constexpr const char* kNoErrorData =
+    "no sample carries a tracking error: the controller never ran on its leader's data "
+    "(assigned, waiting, stopped or faulted throughout, or non-finite)";
+
+// A sample carries a tracking error when the law ran on data: the robot was running or
+// holding and, live, used an input (offline samples have none, and always do); the error
+// is finite. Any other sample reports e = 0 or a stale e, which says nothing of settling.
+bool carries_error(const SampleRecord& s, bool live, double err) {
+  return (s.mode == "running" || s.mode == "holding") && (!live || s.latency) && std::isfinite(err);
+}
+
 struct AgentAcc {
-  std::vector<double> t, err;  // per sample
+  std::size_t samples = 0;     // all of them
+  std::vector<double> t, err;  // per sample that carries_error
   double max_tau = 0, time_at_limit = 0;
   std::optional<double> limit;
   std::vector<double> latency;
   std::int64_t overruns = 0;
+  double first_t = std::numeric_limits<double>::quiet_NaN();
   double last_t = std::numeric_limits<double>::quiet_NaN();
   bool last_at_limit = false;
 };
@@ -38,8 +53,10 @@ json agent_json(const AgentAcc& a, const json& link) {
   std::size_t n = 0;
   for (std::size_t i = 0; i < a.err.size(); ++i)
     if (a.t[i] > settle) sum2 += a.err[i] * a.err[i], mx = std::max(mx, a.err[i]), ++n;
-  json j = {{"samples", a.err.size()},
-            {"settled", settled},
+  const bool none = a.err.empty();
+  json j = {{"samples", a.samples},
+            {"error_samples", a.err.size()},
+            {"settled", none ? json() : json(settled)},
             {"settling_time", settled ? json(settle) : json()},
             {"rms_error_after_settling", settled && n ? json(std::sqrt(sum2 / n)) : json()},
             {"max_error_after_settling", settled && n ? json(mx) : json()},
@@ -51,6 +68,7 @@ json agent_json(const AgentAcc& a, const json& link) {
             {"input_latency_p99", num_or_null(percentile(a.latency, 99))},
             {"overruns", a.overruns},
             {"packet_loss_percent", link.contains("loss_percent") ? link["loss_percent"] : json()}};
+  if (none) j["no_data"] = a.samples == 0 ? kNoSamples : kNoErrorData;
   return j;
 }
 
@@ -77,17 +95,19 @@ json experiment_stats(const Store& store, std::int64_t id) {
   };
   std::vector<P> poses;
   std::map<std::string, std::size_t> index;
+  const bool live = exp->kind == "live";
   SampleCursor c = store.samples(id);
   SampleRecord s;
   while (c.next(s)) {
     AgentAcc& a = acc[s.agent];
+    ++a.samples;
     const double err = std::hypot(s.ex, s.ey);
     const double tau = std::max(std::abs(s.tau_r), std::abs(s.tau_l));
     if (std::isfinite(a.last_t) && a.last_at_limit) a.time_at_limit += s.t - a.last_t;
     a.last_at_limit = a.limit && tau >= *a.limit * (1 - 1e-9);
+    if (a.samples == 1) a.first_t = s.t;
     a.last_t = s.t;
-    a.t.push_back(s.t);
-    a.err.push_back(err);
+    if (carries_error(s, live, err)) a.t.push_back(s.t), a.err.push_back(err);
     a.max_tau = std::max(a.max_tau, tau);
     if (s.latency) a.latency.push_back(*s.latency);
     a.overruns = std::max(a.overruns, s.overruns);
@@ -100,8 +120,8 @@ json experiment_stats(const Store& store, std::int64_t id) {
   std::vector<PoseAt> latest(index.size());
   std::vector<double> period(index.size(), 0.0);
   for (const auto& [name, i] : index) {
-    const auto& t = acc[name].t;
-    period[i] = t.size() > 1 ? (t.back() - t.front()) / static_cast<double>(t.size() - 1) : 0.0;
+    const AgentAcc& a = acc[name];
+    period[i] = a.samples > 1 ? (a.last_t - a.first_t) / static_cast<double>(a.samples - 1) : 0.0;
   }
   double min_dist = std::numeric_limits<double>::infinity();
   std::pair<std::string, std::string> closest;

@@ -239,6 +239,9 @@ int cmd_stats(const Store& s, bool as_json, std::int64_t id) {
               st["closest_pair"].is_null() ? "" : ("(" + st["closest_pair"][0].get<std::string>() + ", " +
                                                    st["closest_pair"][1].get<std::string>() + ")").c_str());
   print_stats_rows(st["agents"], nullptr);
+  for (const auto& [name, a] : st["agents"].items())
+    if (a.contains("no_data"))
+      std::printf("  %s: no error statistics: %s\n", name.c_str(), a["no_data"].get<std::string>().c_str());
   return 0;
 }
 
