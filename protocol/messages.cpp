@@ -18,7 +18,7 @@ class CheckedReader {
   void operator()(Mode& v) { enum_in(v, 0, 6); }
   void operator()(StopReason& v) { enum_in(v, 0, 3); }
   void operator()(WelcomeStatus& v) { enum_in(v, 0, 2); }
-  void operator()(AckStatus& v) { enum_in(v, 0, 1); }
+  void operator()(AckStatus& v) { enum_in(v, 0, 5); }
   template <class T>
   void operator()(T& v) {
     r_(v);
@@ -117,6 +117,18 @@ const char* to_string(StopReason r) {
     case StopReason::kCommand: return "command";
     case StopReason::kTimeout: return "timeout";
     case StopReason::kEstop: return "estop";
+  }
+  return "?";
+}
+
+const char* to_string(AckStatus s) {
+  switch (s) {
+    case AckStatus::kOk: return "ok";
+    case AckStatus::kRefused: return "refused (no reason given)";
+    case AckStatus::kBadLaw: return "refused: gains, offsets or compensation out of range";
+    case AckStatus::kBadRobot: return "refused: robot parameters or odometry out of range";
+    case AckStatus::kBadRate: return "refused: control or report rate out of range";
+    case AckStatus::kBadTimeouts: return "refused: hold_timeout or stop_timeout out of range";
   }
   return "?";
 }

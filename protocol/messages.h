@@ -173,7 +173,18 @@ struct Estop {
   }
 };
 
-enum class AckStatus : std::uint8_t { kOk = 0, kRefused = 1 };
+// Any status but kOk is a refusal; from 2 on, it says why (an ASSIGN's values out of the
+// daemon's bounds: docs/scenarios.md, "Bounds").
+enum class AckStatus : std::uint8_t {
+  kOk = 0,
+  kRefused = 1,          // no reason given (a START or STOP it cannot take, say)
+  kBadLaw = 2,           // gains, offsets or compensation
+  kBadRobot = 3,         // robot parameters or odometry
+  kBadRate = 4,          // control or report rate
+  kBadTimeouts = 5,      // hold_timeout, stop_timeout
+};
+// "refused: hold_timeout or stop_timeout out of range", ...; "ok" for kOk.
+const char* to_string(AckStatus s);
 
 struct Ack {
   static constexpr MsgType kType = MsgType::kAck;

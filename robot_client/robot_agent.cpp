@@ -1,10 +1,12 @@
 #include "robot_client/robot_agent.h"
 
 #include <algorithm>
+#include <climits>
 #include <cmath>
 #include <stdexcept>
 
 #include "protocol/robot_params.h"
+#include "sim/scenario.h"
 
 namespace testbed::robot {
 
@@ -35,6 +37,27 @@ bool follower_of(const protocol::Assign& a, control::FollowerConfig& f) {
   return true;
 }
 
+// Why an ASSIGN cannot be taken (kOk: it can), with the law and the plant it would set:
+// every value within the bounds a scenario has (docs/scenarios.md, "Bounds").
+protocol::AckStatus vet_assign(const protocol::Assign& a, bool simulated,
+                               control::FollowerConfig& f, control::RobotParams& p) {
+  using protocol::AckStatus;
+  if (!follower_of(a, f)) return AckStatus::kBadLaw;
+  try {
+    if (a.has_sim && simulated) p = protocol::from_wire(a.sim_params);
+    p.validate();
+  } catch (const std::invalid_argument&) {
+    return AckStatus::kBadRobot;
+  }
+  if (a.has_odometry && (a.ticks_per_rev > INT_MAX || a.fix_every > INT_MAX))
+    return AckStatus::kBadRobot;
+  if (a.control_rate == 0 || a.control_rate > sim::kMaxControlRate || a.report_rate == 0 ||
+      a.report_rate > a.control_rate)
+    return AckStatus::kBadRate;
+  if (!sim::live_timeouts_valid(a.hold_timeout, a.stop_timeout)) return AckStatus::kBadTimeouts;
+  return AckStatus::kOk;
+}
+
 }  // namespace
 
 RobotAgent::RobotAgent(const AgentDefaults& defaults, Drive& drive)
@@ -46,21 +69,16 @@ RobotAgent::RobotAgent(const AgentDefaults& defaults, Drive& drive)
       report_rate_(defaults.report_rate) {}
 
 bool RobotAgent::handle(const Command& c) {
+  refusal_ = protocol::AckStatus::kRefused;
   switch (c.kind) {
     case CommandKind::kAssign: {
       const protocol::Assign& a = c.assign;
       // The experiment it already plays: a resend, or a change of whom it follows.
       if (a.experiment == experiment_ && mode_ != Mode::kIdle) return retarget(a);
       control::FollowerConfig f;
-      if (!follower_of(a, f)) return false;
       control::RobotParams p = params_;
-      try {
-        if (a.has_sim && drive_.simulated()) p = protocol::from_wire(a.sim_params);
-        p.validate();
-      } catch (const std::invalid_argument&) {
-        return false;
-      }
-      if (a.control_rate == 0 || a.report_rate == 0) return false;
+      refusal_ = vet_assign(a, drive_.simulated(), f, p);
+      if (refusal_ != protocol::AckStatus::kOk) return false;
       if (a.has_sim && drive_.simulated()) {
         SimSetup setup{p, {a.start_x, a.start_y, a.start_theta}, std::nullopt};
         if (a.has_odometry) {
@@ -138,7 +156,7 @@ bool RobotAgent::handle(const Command& c) {
 
 bool RobotAgent::retarget(const protocol::Assign& a) {
   control::FollowerConfig f;
-  if (!follower_of(a, f)) return false;
+  if (!follower_of(a, f)) return refusal_ = protocol::AckStatus::kBadLaw, false;
   const bool other = leader_is_robot_ != (a.leader_is_robot != 0) || leader_id_ != a.leader_id;
   follower_ = f;
   leader_is_robot_ = a.leader_is_robot != 0;

@@ -55,6 +55,8 @@ class RobotAgent {
   // plant, pose, clock and mode stay. A START handled after its t = 0 starts at the
   // experiment's current time (Command::now_ns).
   bool handle(const Command& c);
+  // Why the last handle() returned false, as its ACK says it (kRefused: no reason given).
+  protocol::AckStatus refusal() const { return refusal_; }
 
   // One control period. `input` is the newest leader information.
   TickOutput tick(const InputSample& input);
@@ -127,6 +129,7 @@ class RobotAgent {
   bool drive_fault_ = false;
   std::string fault_reason_;
   std::uint32_t faults_ = 0;
+  protocol::AckStatus refusal_ = protocol::AckStatus::kRefused;
 };
 
 }  // namespace testbed::robot

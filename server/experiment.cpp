@@ -108,6 +108,7 @@ nlohmann::json Experiment::to_json(std::int64_t now_ns) const {
                       {"robot_id", agents_[i].robot_id},
                       {"assigned", agents_[i].assigned},
                       {"refused", agents_[i].refused}});
+    if (agents_[i].refused) agents.back()["refusal"] = agents_[i].refusal;
   }
   return {{"id", id_},
           {"name", sc_.name},

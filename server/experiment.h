@@ -21,6 +21,7 @@ struct ExperimentAgent {
   std::uint32_t robot_id = 0;   // the daemon playing it, once bound
   bool assigned = false;        // the daemon ACKed its ASSIGN
   bool refused = false;         // the daemon refused it
+  std::string refusal{};        // why, as its ACK said ("refused: ...")
   std::uint32_t assign_seq = 0; // seq of the outstanding ASSIGN
   // leader_loss "reference": its robot leader is lost, so it follows the reference with the
   // offsets of its leader chain composed (server/leader_policy.h).

@@ -3,6 +3,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 
 #include "common/build_info.h"
 #include "control/controller.h"
@@ -64,7 +65,8 @@ Experiment* Hub::experiment_of(const std::string& name) {
 
 void Hub::event(const Experiment* e, const std::string& agent, const std::string& kind,
                 const json& detail) {
-  if (e && e->status() != ExperimentStatus::kCreated) {
+  // Before its start, an experiment's record keeps only what keeps it from starting.
+  if (e && (e->status() != ExperimentStatus::kCreated || kind == "refused")) {
     db::EventRecord r;
     r.experiment = e->id();
     r.t = e->time_at(monotonic_ns());
@@ -199,6 +201,7 @@ void Hub::on_ack(RobotLink& link, const protocol::Ack& a) {
     if (it->robot_id == link.id && it->type == a.acked_type && a.acked_seq >= it->first_seq) {
       auto done = std::move(it->done);
       pending_.erase(it);
+      ack_status_ = a.status;
       if (done) done(a.status == protocol::AckStatus::kOk ? Outcome::kOk : Outcome::kRefused);
       return;
     }
@@ -282,6 +285,8 @@ protocol::Assign Hub::make_assign(const Experiment& e, std::size_t i) const {
   m.ly_comp = static_cast<std::uint8_t>(f.ly_comp);
   m.ly_derivatives = f.ly_derivatives;
   m.Ke = f.gains.Ke, m.Kz = f.gains.Kz, m.L = f.gains.L;
+  // Every narrowing below is within the parser's bounds (sim/scenario.h).
+  static_assert(sim::kMaxControlRate <= std::numeric_limits<std::uint16_t>::max());
   m.control_rate = static_cast<std::uint16_t>(sc.control_rate);
   m.report_rate = static_cast<std::uint16_t>(std::min(sc.control_rate, std::max(sc.log_rate, 50)));
   m.hold_timeout = sc.hold_timeout, m.stop_timeout = sc.stop_timeout;
@@ -327,7 +332,10 @@ void Hub::bind_and_assign(Experiment& e) {
       ag->assign_seq = 0;
       ag->assigned = ok;
       ag->refused = o == Outcome::kRefused;
-      if (o != Outcome::kNoAnswer) event(ex, agent_id, ok ? "assigned" : "refused");
+      if (ag->refused) ag->refusal = protocol::to_string(ack_status_);
+      if (o != Outcome::kNoAnswer)
+        event(ex, agent_id, ok ? "assigned" : "refused",
+              ok ? json() : json{{"command", "ASSIGN"}, {"reason", ag->refusal}});
       // A daemon that rejoins a running experiment starts again at once.
       if (ok && ex->status() == ExperimentStatus::kRunning)
         send_reliable(ag->robot_id, protocol::Start{static_cast<std::uint32_t>(id), ex->start_ns(),
@@ -497,6 +505,10 @@ ApiReply Hub::start_experiment(int id) {
     for (auto& a : e->agents()) a.assigned = false, a.robot_id = 0;
     bind_and_assign(*e);
   }
+  for (const auto& a : e->agents())
+    if (a.refused)
+      return {409, {{"error", a.id + "'s daemon " + a.refusal + "; create the experiment again with values it takes"},
+                    {"refused", a.id}, {"reason", a.refusal}}};
   if (!e->all_assigned()) {
     std::string names;
     for (const auto& w : e->waiting_for()) names += (names.empty() ? "" : ", ") + w;

@@ -137,6 +137,7 @@ class Hub {
   int next_id_ = 1;
   int active_id_ = 0;
   std::vector<Pending> pending_;
+  protocol::AckStatus ack_status_ = protocol::AckStatus::kOk;  // of the ACK whose done() runs
   std::uint64_t rejected_ = 0;
   std::int64_t reference_seq_ = 0;
   std::map<std::uint32_t, std::pair<double, std::uint32_t>> overrun_events_;  // robot → (t, total)

@@ -418,7 +418,7 @@ TEST(Decode, RejectsOutOfRangeEnums) {
        [](const Message& m) { return int(std::get<Welcome>(m).status); }},
       {"Ack.acked_type", Ack{}, 0, 1, 12,
        [](const Message& m) { return int(std::get<Ack>(m).acked_type); }},
-      {"Ack.status", Ack{}, 5, 0, 1,
+      {"Ack.status", Ack{}, 5, 0, 5,
        [](const Message& m) { return int(std::get<Ack>(m).status); }},
       {"State.mode", State{}, 12, 0, 6,
        [](const Message& m) { return int(std::get<State>(m).mode); }},
