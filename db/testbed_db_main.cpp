@@ -241,7 +241,8 @@ int cmd_stats(const Store& s, bool as_json, std::int64_t id) {
   print_stats_rows(st["agents"], nullptr);
   for (const auto& [name, a] : st["agents"].items())
     if (a.contains("no_data"))
-      std::printf("  %s: no error statistics: %s\n", name.c_str(), a["no_data"].get<std::string>().c_str());
+      std::printf("  %s: no error statistics: %s\n", name.c_str(),
+                  a["no_data"].get<std::string>().c_str());
   return 0;
 }
 

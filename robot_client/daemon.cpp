@@ -278,7 +278,8 @@ void RobotDaemon::control_loop() {
                         : c->kind == CommandKind::kStop  ? protocol::MsgType::kStop
                                                          : protocol::MsgType::kEstop;
       send_now(protocol::Ack{type, c->seq, ok ? protocol::AckStatus::kOk : agent.refusal()});
-      if (!ok) log(std::string(protocol::to_string(type)) + " " + protocol::to_string(agent.refusal()));
+      if (!ok)
+        log(std::string(protocol::to_string(type)) + " " + protocol::to_string(agent.refusal()));
       period = static_cast<std::int64_t>(1e9 / (agent.control_rate() * agent.time_scale()));
       if (ok && c->kind == CommandKind::kStart) {
         next = agent.tick_deadline_ns();  // tick 0 at experiment time 0, or the tick due now

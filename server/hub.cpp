@@ -507,8 +507,11 @@ ApiReply Hub::start_experiment(int id) {
   }
   for (const auto& a : e->agents())
     if (a.refused)
-      return {409, {{"error", a.id + "'s daemon " + a.refusal + "; create the experiment again with values it takes"},
-                    {"refused", a.id}, {"reason", a.refusal}}};
+      return {409,
+              {{"error", a.id + "'s daemon " + a.refusal +
+                             "; create the experiment again with values it takes"},
+               {"refused", a.id},
+               {"reason", a.refusal}}};
   if (!e->all_assigned()) {
     std::string names;
     for (const auto& w : e->waiting_for()) names += (names.empty() ? "" : ", ") + w;

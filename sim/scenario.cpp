@@ -21,10 +21,10 @@ using nlohmann::json;
 
 constexpr double kMaxDuration = 1e7;  // [s]; keeps tick counts far from overflow
 constexpr int kMaxSubsteps = 1000, kMaxStreamRate = 1000;
-constexpr double kMaxHeading = 360;     // |heading| in a file [degrees]
-constexpr double kMaxTurnRate = 10;     // |ωd| of a circle, c of a lemniscate [rad/s]
-constexpr int kMaxTicksPerRev = 1 << 24;  // a 24-bit encoder, the finest made
-constexpr double kMaxOdometryError = 0.01;  // |zeta|, noise [m per period per wheel]
+constexpr double kMaxHeading = 360;           // |heading| in a file [degrees]
+constexpr double kMaxTurnRate = 10;           // |ωd| of a circle, c of a lemniscate [rad/s]
+constexpr int kMaxTicksPerRev = 1 << 24;      // a 24-bit encoder, the finest made
+constexpr double kMaxOdometryError = 0.01;    // |zeta|, noise [m per period per wheel]
 constexpr int kSplineSamplesPerSegment = 16;  // where a waypoint spline's speed is checked
 constexpr std::size_t kMaxNameLength = 32;
 constexpr std::size_t kMaxAgents = 256;  // as many as testbed-server takes daemons (max_robots)
@@ -301,8 +301,7 @@ void parse_lemniscate(const Reader& r, ReferenceSpec& ref) {
   const Reader c = r.at("c");
   ref.c = c.positive_up_to(kMaxTurnRate, "rad/s");
   if (ref.a * ref.c > kMaxSpeed)  // its speed peaks at a·c, on the x axis
-    c.fail("peak speed a*c = " + num(ref.a * ref.c) + " m/s must be <= " + num(kMaxSpeed) +
-           " m/s");
+    c.fail("peak speed a*c = " + num(ref.a * ref.c) + " m/s must be <= " + num(kMaxSpeed) + " m/s");
 }
 
 void parse_corner(const Reader& r, double duration, ReferenceSpec& ref) {
@@ -318,8 +317,9 @@ void parse_corner(const Reader& r, double duration, ReferenceSpec& ref) {
   const double far = std::max(ref.t_corner, duration - ref.t_corner);
   const double peak = 4 * ref.k * far * far * far;
   if (peak > kMaxSpeed)
-    (k ? *k : r).fail("peak speed 4*k*max(t_corner, duration - t_corner)^3 = " + num(peak) +
-                      " m/s must be <= " + num(kMaxSpeed) + " m/s");
+    (k ? *k : r)
+        .fail("peak speed 4*k*max(t_corner, duration - t_corner)^3 = " + num(peak) +
+              " m/s must be <= " + num(kMaxSpeed) + " m/s");
 }
 
 void parse_waypoints(const Reader& r, double duration, ReferenceSpec& ref) {
@@ -344,8 +344,8 @@ void parse_waypoints(const Reader& r, double duration, ReferenceSpec& ref) {
       const double t0 = ref.points[i].t, t1 = ref.points[i + 1].t;
       const double speed = spline->sample(t0 + (t1 - t0) * j / kSplineSamplesPerSegment).dp.norm();
       if (!(speed <= kMaxSpeed))
-        pts[i + 1].fail("the spline's speed reaches " + num(speed) + " m/s before this point; must be <= " +
-                        num(kMaxSpeed) + " m/s");
+        pts[i + 1].fail("the spline's speed reaches " + num(speed) +
+                        " m/s before this point; must be <= " + num(kMaxSpeed) + " m/s");
     }
   if (ref.points.front().t != 0)
     pts[0].fail("first waypoint time must be 0 (got " + num(ref.points.front().t) + ")");
@@ -409,7 +409,8 @@ OdometrySpec parse_odometry(const Reader& r) {
   r.expect_object({"ticks_per_rev", "zeta", "noise", "fix_every", "seed"});
   OdometrySpec o;
   if (auto v = r.get("ticks_per_rev")) o.encoder.ticks_per_rev = v->whole_in(0, kMaxTicksPerRev);
-  if (auto v = r.get("zeta")) o.encoder.zeta = v->number_in(-kMaxOdometryError, kMaxOdometryError, "m");
+  if (auto v = r.get("zeta"))
+    o.encoder.zeta = v->number_in(-kMaxOdometryError, kMaxOdometryError, "m");
   if (auto v = r.get("noise")) o.encoder.noise = v->number_in(0, kMaxOdometryError, "m");
   if (auto v = r.get("fix_every")) o.fix_every = v->whole_in(0, INT_MAX);
   if (auto v = r.get("seed")) {

@@ -109,7 +109,8 @@ std::string first_non_finite(const nlohmann::json& summary) {
       if (v.is_number_float() && !std::isfinite(v.get<double>())) return where + key;
       if (v.is_object())
         for (const auto& [k2, v2] : v.items())
-          if (v2.is_number_float() && !std::isfinite(v2.get<double>())) return where + key + "." + k2;
+          if (v2.is_number_float() && !std::isfinite(v2.get<double>()))
+            return where + key + "." + k2;
     }
   }
   return "";

@@ -56,7 +56,8 @@ TEST_F(Stats, AgentWhoseLawNeverRanHasNoErrorStatistics) {
   EXPECT_EQ(a["samples"], 45);
   EXPECT_EQ(a.value("error_samples", -1), 0);
   ASSERT_TRUE(a.contains("no_data")) << a.dump();
-  EXPECT_NE(a["no_data"].get<std::string>().find("never ran on its leader's data"), std::string::npos);
+  EXPECT_NE(a["no_data"].get<std::string>().find("never ran on its leader's data"),
+            std::string::npos);
 }
 
 TEST_F(Stats, AgentWithoutSamplesSaysSo) {

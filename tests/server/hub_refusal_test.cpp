@@ -114,7 +114,7 @@ TEST_F(HubRefusal, ARefusedAssignIsAStoredEventAndAnApiError) {
 
   bool fed = false;
   for (const json& e : events_)
-    if (e["kind"] == "refused") fed = e["agent"] == "a1" && e["detail"]["reason"] == why;
+    if (e["kind"] == "refused") fed = e["agent"] == "a1" && e["detail"].value("reason", "") == why;
   EXPECT_TRUE(fed) << "no refused event with the reason on the feed";
 
   writer_.flush();

@@ -120,7 +120,8 @@ TEST_F(SimCli, BadScenarioIsOneLineExitTwoAndWritesNothing) {
 
 // Issue 12, item 8: finite but absurd values ran, and exited 0 with null results.
 TEST_F(SimCli, AbsurdValuesAreBadInputExitTwo) {
-  const nlohmann::json base = nlohmann::json::parse(std::ifstream(kScenarios + "circle_pentagon.json"));
+  const nlohmann::json base =
+      nlohmann::json::parse(std::ifstream(kScenarios + "circle_pentagon.json"));
   struct Case {
     const char* pointer;
     double value;
