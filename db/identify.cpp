@@ -441,7 +441,8 @@ Identification identify_agent(const Store& store, const ExperimentRecord& e,
   SampleCursor c = store.samples(e.id, filter);
   SampleRecord x;
   while (c.next(x)) {
-    IdentSample p{x.t, x.v, x.omega, x.u1, x.u2, x.mode == "running" || x.mode == "holding"};
+    IdentSample p{x.t, x.v, x.omega, x.u1, x.u2,
+                  x.mode == "running" || x.mode == "holding" || x.mode == "rejoining"};
     if (torques) p.u1 = (x.tau_r + x.tau_l) / *r, p.u2 = *l * (x.tau_r - x.tau_l) / *r;
     samples.push_back(p);
   }

@@ -68,6 +68,8 @@ class RobotAgent {
   // plant, pose, clock and mode stay. A START handled after its t = 0 starts at the
   // experiment's current time (Command::now_ns).
   bool handle(const Command& c);
+  // Why the last handle() returned false, as its ACK says it (kRefused: no reason given).
+  protocol::AckStatus refusal() const { return refusal_; }
 
   // One control period. `input` is the newest leader information.
   TickOutput tick(const InputSample& input);
@@ -165,6 +167,7 @@ class RobotAgent {
   std::string fault_reason_;
   std::uint32_t faults_ = 0;
   std::string law_fault_;  // empty: none
+  protocol::AckStatus refusal_ = protocol::AckStatus::kRefused;
 };
 
 }  // namespace testbed::robot
