@@ -421,7 +421,7 @@ TEST(Decode, RejectsOutOfRangeEnums) {
        [](const Message& m) { return int(std::get<Ack>(m).acked_type); }},
       {"Ack.status", Ack{}, 5, 0, 5,
        [](const Message& m) { return int(std::get<Ack>(m).status); }},
-      {"State.mode", State{}, 12, 0, 6,
+      {"State.mode", State{}, 12, 0, 7,
        [](const Message& m) { return int(std::get<State>(m).mode); }},
       {"State.stop_reason", State{}, 13, 0, 3,
        [](const Message& m) { return int(std::get<State>(m).stop_reason); }},
