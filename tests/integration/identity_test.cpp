@@ -18,6 +18,7 @@
 #include <cmath>
 #include <thread>
 
+#include "control/robot_params.h"
 #include "protocol/messages.h"
 #include "tests/integration/faults.h"
 #include "tests/protocol/datagram_util.h"
@@ -196,7 +197,8 @@ TEST(Identity, AnImpostorCannotTakeTheNameOfAStoppedDaemon) {
               "impostor's point at most, peak speed %.2f m/s\n",
               a3.size(), d0 - closest, vmax);
   EXPECT_LT(d0 - closest, 1.0);
-  EXPECT_LT(vmax, 1.0);
+  // Cruise 0.42 to 0.58 m/s; rejoining after its stop within the robot's motion limits.
+  EXPECT_LE(vmax, control::kDefaultMaxSpeed + 0.05);
 
   const auto e1 = agent_events(events(tb, 1), "a1", t_stop);
   std::printf("a1 events: %s\n", joined(e1).c_str());
