@@ -1,5 +1,6 @@
 #include "server/divergence.h"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -11,7 +12,17 @@ std::optional<Divergence> DivergenceMonitor::note(const std::string& agent, doub
   const double e = std::isfinite(ex) && std::isfinite(ey)
                        ? std::hypot(ex, ey)
                        : std::numeric_limits<double>::infinity();
-  if (!(e > bound_)) return std::nullopt;
+  if (std::isfinite(e)) {
+    if (!(e > bound_)) {
+      least_above_.erase(agent);
+      return std::nullopt;
+    }
+    auto [it, first] = least_above_.try_emplace(agent, e);
+    if (first || e < kGrowth * it->second) {
+      it->second = std::min(it->second, e);
+      return std::nullopt;
+    }
+  }
   tripped_ = true;
   return Divergence{agent, e, t};
 }

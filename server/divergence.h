@@ -1,11 +1,14 @@
 // Detects a diverging robot from its reports (issue 12.4): a robot whose tracking error |e|
-// passes the scenario's `divergence_bound`, or is not finite, diverges, and the hub then ends
+// is not finite, or is above the scenario's `divergence_bound` and still growing (10 % above
+// the least it has been since it passed the bound), diverges, and the hub then ends
 // the experiment (the robots' controlled stop) with a `diverged` event rather than let its
 // law command ever larger torques. A pure function of what it is given (no clock, no IO): the
-// hub feeds it each robot's newest STATE.
+// hub feeds it each robot's newest STATE. A robot above the bound whose |e| falls (one coming
+// back from a stop or an outage, whose slot has moved on) is not diverging.
 #pragma once
 
 #include <cstddef>
+#include <map>
 #include <optional>
 #include <string>
 
@@ -32,9 +35,13 @@ class DivergenceMonitor {
   double bound() const { return bound_; }
   bool tripped() const { return tripped_; }
 
+  // Growth above the bound that is divergence: this factor over the least |e| since it passed.
+  static constexpr double kGrowth = 1.1;
+
  private:
   double bound_;
   bool tripped_ = false;
+  std::map<std::string, double> least_above_;  // agents above the bound: their least |e| since [m]
 };
 
 }  // namespace testbed::server

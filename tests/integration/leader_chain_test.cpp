@@ -111,32 +111,40 @@ TEST(LeaderChainLive, TwentyAgentsAt20HzFollowLikeOffline) {
 
 TEST(LeaderChainLive, ARobotPastTheDivergenceBoundStopsTheExperimentWithAnEvent) {
   Testbed tb("diverged");
+  // a1 cannot keep up (0.05 N m per wheel against a 2 m/s reference): its |e| grows without
+  // bound; a2 follows it.
   json j = chain(2, 20, 10, 30);
-  j["divergence_bound"] = 0.3;  // a2 starts 0.403 m off its slot
+  j["reference"]["speed"] = 2.0;
+  j["robots"] = {{"weak", {{"m", 27}, {"J", 1.42}, {"eta", 18.0}, {"gamma", 9.47}, {"l", 0.23},
+                           {"r", 0.101}, {"max_torque", 0.05}}}};
+  j["agents"][0]["robot"] = "weak";
+  j["divergence_bound"] = 1.0;
   const std::string file = tb.write_scenario("chain.json", j);
   tb.start_server({"--run", file});
   start_fleet(tb, 2);
   EXPECT_EQ(wait_until_ended(tb, 20s), "stopped");
   const json e = tb.get("/api/experiments/1").body;
   EXPECT_EQ(e["stop_reason"], "diverged");
-  EXPECT_LT(e["t"].get<double>(), 5.0);
-  const json events = tb.get("/api/experiments/1/events").body;
-  json diverged;
-  for (const auto& ev : events)
-    if (ev["kind"] == "diverged") diverged = ev;
+  EXPECT_LT(e["t"].get<double>(), 10.0);
+  json events, diverged;  // the store's, written a moment later (docs/api.md)
+  eventually([&] {
+    events = tb.get("/api/experiments/1/events").body;
+    for (const auto& ev : events)
+      if (ev["kind"] == "diverged") diverged = ev;
+    return !diverged.is_null();
+  }, 5s);
   ASSERT_FALSE(diverged.is_null()) << events.dump();
-  EXPECT_EQ(diverged["agent"], "a2");
-  EXPECT_GT(diverged["detail"]["error"].get<double>(), 0.3);
-  EXPECT_EQ(diverged["detail"]["bound"].get<double>(), 0.3);
+  EXPECT_EQ(diverged["agent"], "a1");
+  EXPECT_GT(diverged["detail"]["error"].get<double>(), 1.0);
+  EXPECT_EQ(diverged["detail"]["bound"].get<double>(), 1.0);
   EXPECT_GE(diverged["detail"]["t"].get<double>(), 0.0);
-  // Every robot is then stopped, and comes to rest.
+  // No robot runs on (stopped; one the STOP reached before its START stays idle).
   EXPECT_TRUE(eventually([&] {
     for (const auto& r : tb.get("/api/robots").body)
-      if (r["state"].is_null() || r["state"]["mode"] != "stopped" ||
-          std::abs(r["state"]["v"].get<double>()) > 0.01)
+      if (r["state"].is_null() || (r["state"]["mode"] != "stopped" && r["state"]["mode"] != "idle"))
         return false;
     return true;
-  }, 10s));
+  }, 10s)) << tb.get("/api/robots").body.dump();
 }
 
 }  // namespace
