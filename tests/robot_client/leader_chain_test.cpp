@@ -58,7 +58,9 @@ TEST(LeaderChain, WithoutLatencyTheAgentsAreTheOfflineSimulator) {
 TEST(LeaderChain, OneTickOfLeaderLagDivergesAlongTheChain) {
   const Pair slow = run(50, 20, 10, {kHop, 20, false});
   EXPECT_LT(slow.offline.peak, 0.5);
-  EXPECT_GT(slow.live.peak, 1e3 * slow.offline.peak);
+  // Far past the offline peak; bounded only because the robots fault (zero torque) once
+  // the law asks for more than 100 g (kLawAccelBound), about 75 m in here.
+  EXPECT_GT(slow.live.peak, 50 * slow.offline.peak);
   const Pair fast = run(50, 100, 50, {kHop, 50, false});  // the old report rate at 100 Hz
   EXPECT_GT(fast.live.peak, 10 * fast.offline.peak);
   const Pair short_chain = run(5, 20, 10, {kHop, 20, false});  // short chains hide it

@@ -3,6 +3,7 @@
 // errors, connection handling and Expect: 100-continue. The Router alone is tested in
 // http_router_test.cpp; async and streamed replies in http_stream_test.cpp.
 #include "server/http_server.h"
+#include "server/bind_error.h"
 
 #include <gtest/gtest.h>
 
@@ -278,7 +279,7 @@ TEST_F(HttpServerTest, BindingAPortInUseThrows) {
   start();
   asio::io_context other;
   const tcp::endpoint taken(asio::ip::make_address("127.0.0.1"), port());
-  EXPECT_THROW(HttpServer(other, taken, make_router()), boost::system::system_error);
+  EXPECT_THROW(HttpServer(other, taken, make_router()), BindError);  // naming socket and port
 }
 
 TEST_F(HttpServerTest, PatchIsRouted) {

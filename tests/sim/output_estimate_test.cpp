@@ -72,20 +72,23 @@ TEST(OutputEstimate, OnlyWhatThePlanWrites) {
 }
 
 TEST(OutputEstimate, TheLongestScenarioIsEstimatedWithoutOverflow) {
-  // 10^7 s, every tick of 100 kHz logged, 1 agent: 10^12 rows, ~2.5e14 bytes.
-  nlohmann::json j = load_scenario_file(kScenarios + "corner_tracking.json").source_json;
+  // 10^7 s, every tick of 10 kHz (the largest rate) logged, 1 agent: 10^11 rows, ~2.5e13
+  // bytes. The circle: a corner's reference over 10^7 s passes the 20 m/s speed bound.
+  nlohmann::json j = load_scenario_file(kScenarios + "circle_pentagon.json").source_json;
+  j["agents"] = nlohmann::json::array({j["agents"][0]});
   j["duration"] = 1e7;
-  j["control_rate"] = 100000;
-  j["log_rate"] = 100000;
+  j["control_rate"] = 10000;
+  j["log_rate"] = 10000;
   const OutputEstimate e = estimate_outputs(parse_scenario(j, "long"), kEverything);
-  EXPECT_EQ(e.rows, 1'000'000'000'001);
-  EXPECT_GT(e.csv_bytes, 2e14);
-  EXPECT_LT(e.csv_bytes, 3e14);
+  EXPECT_EQ(e.rows, 100'000'000'001);
+  EXPECT_GT(e.csv_bytes, 2e13);
+  EXPECT_LT(e.csv_bytes, 3e13);
 }
 
 TEST(OutputEstimate, TheIssuesRunIsOverTheDefaultLimit) {
   // Issue 12.14: 1 agent, 10^7 s, control 100 Hz, log 50 Hz: 5e8 rows of ~250 bytes.
-  nlohmann::json j = load_scenario_file(kScenarios + "corner_tracking.json").source_json;
+  nlohmann::json j = load_scenario_file(kScenarios + "circle_pentagon.json").source_json;
+  j["agents"] = nlohmann::json::array({j["agents"][0]});
   j["duration"] = 1e7;
   j["control_rate"] = 100;
   j["log_rate"] = 50;

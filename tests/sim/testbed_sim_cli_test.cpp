@@ -226,11 +226,11 @@ TEST_F(SimCli, MaxOutputRaisesTheLimit) {
 }
 
 TEST_F(SimCli, ARunPastTheFreeSpaceIsRefusedAndWritesNothing) {
-  // Allowed by --max-output, but ~1 PB: no disk here has that free.
+  // Allowed by --max-output, but ~100 TB (10 kHz, the largest rate): no disk here has that free.
   nlohmann::json j = nlohmann::json::parse(std::ifstream(kScenarios + "circle_pentagon.json"));
   j["duration"] = 1e7;
-  j["control_rate"] = 100000;
-  j["log_rate"] = 100000;
+  j["control_rate"] = 10000;
+  j["log_rate"] = 10000;
   const std::string sc = write("huge.json", j.dump());
   const fs::path out = dir_ / "out" / "deeper", db = dir_ / "store.db";
   const Result r =
