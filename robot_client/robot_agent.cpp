@@ -380,7 +380,10 @@ void RobotAgent::fill_state(protocol::State& st, const control::RobotState& s,
   st.v = s.v, st.omega = s.omega;
   st.v_dot = control::linear_acceleration(params_, s.v, last_out_.u.u1);
   st.omega_dot = control::angular_acceleration(params_, s.omega, last_out_.u.u2);
-  st.ex = last_out_.e.x(), st.ey = last_out_.e.y();
+  // A law that faulted may have left a non-finite error: the report stays decodable (every
+  // double on the wire is finite), its mode says `fault`.
+  auto finite = [](double x) { return std::isfinite(x) ? x : 0.0; };
+  st.ex = finite(last_out_.e.x()), st.ey = finite(last_out_.e.y());
   st.u1 = last_out_.u.u1, st.u2 = last_out_.u.u2;
   st.tau_r = last_out_.tau.right, st.tau_l = last_out_.tau.left;
   st.input_seq = used_seq_;

@@ -199,7 +199,15 @@ void Hub::on_state(RobotLink& link, std::uint32_t seq, const protocol::State& s,
   if (!newest) return;  // never replaces a newer state, never relayed
   // A robot whose |e| passes the scenario's divergence_bound ends the experiment: its robots'
   // controlled stop and a `diverged` event, not a law commanding ever larger torques (12.4).
-  if (mine && s.mode != protocol::Mode::kIdle && s.mode != protocol::Mode::kAssigned)
+  // Judged while its law runs unlimited (or has just faulted): a stopped robot reports how
+  // far its slot has moved on while it waits, and one rejoining within its motion limits
+  // falls behind at first by design; for those only a non-finite |e| is divergence.
+  using protocol::Mode;
+  const bool judged = s.mode == Mode::kRunning || s.mode == Mode::kHolding ||
+                      s.mode == Mode::kFault ||
+                      ((s.mode == Mode::kRejoining || s.mode == Mode::kStopped) &&
+                       !(std::isfinite(s.ex) && std::isfinite(s.ey)));
+  if (mine && judged)
     if (const auto d = run->divergence().note(mine->id, s.t, s.ex, s.ey)) {
       event(run, d->agent, "diverged",
             {{"error", d->error}, {"t", d->t}, {"bound", run->divergence().bound()}});

@@ -164,7 +164,9 @@ void restart_leader(Testbed& tb, std::vector<Process*>& d, KillFigures& k) {
         return a1["link"] == "connected" && !a1["state"].is_null() &&
                a1["state"]["mode"] == "running" && a1["state"]["t"].get<double>() > k.t_restart;
       },
-      10s, 5ms));
+      10s, 5ms))
+      << robot(tb.get("/api/robots").body, "a1").dump() << "\n"
+      << joined(agent_events(events(tb, 1), "a1", k.t_restart));
 }
 
 void print_and_check_lost(const KillFigures& k) {
