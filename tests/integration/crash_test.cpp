@@ -237,7 +237,9 @@ TEST(DaemonKill, StopPolicyHoldsTheFollowerAndTakesTheDaemonBack) {
   const double t_back = converged_at(tb, 0.02, 10s);
   ASSERT_GE(t_back, 0) << "the formation did not converge again";
   std::printf("formation |e| < 0.02 m %.2f s after a1 restarted\n", t_back - k.t_restart);
-  EXPECT_LE(t_back - k.t_restart, 20.0);
+  // a1 rejoins within its motion limits (1 m/s, 0.5 m/s²) a slot that moved on some 10 m
+  // while it was down (1 s of wall time, about 10 s of experiment time): 15 s measured.
+  EXPECT_LE(t_back - k.t_restart, 40.0);
 
   // The events of the last mode changes reach the store within the writer's flush (50 ms):
   // a3 is running again (after rejoining its slot within its limits) just as it converges.
@@ -306,7 +308,7 @@ TEST(DaemonKill, ReferencePolicySwitchesTheFollowerToTheReferenceAndBack) {
       10s, 10ms));
   std::printf("a3 follows a1 again, formation |e| < 0.02 m, %.2f s after a1 restarted\n",
               t_back - k.t_restart);
-  EXPECT_LE(t_back - k.t_restart, 30.0);
+  EXPECT_LE(t_back - k.t_restart, 40.0);  // within the motion limits, as above
 
   const json evs = events(tb, 1);
   const auto e3 = agent_events(evs, "a3", k.t_kill - 1);

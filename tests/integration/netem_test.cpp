@@ -209,7 +209,9 @@ TEST(ImpairedLink, OutageStopsEveryRobotUntilTheStreamReturnsThenTheFormationCon
   const double t_back = converged_at(tb, 0.02, 10s);
   ASSERT_GE(t_back, 0) << "the formation did not converge again";
   std::printf("  formation |e| < 0.02 m %.2f s after the outage ended\n", t_back - (t0 + outage));
-  EXPECT_LE(t_back - (t0 + outage), 20.0);
+  // Each robot rejoins within its motion limits (1 m/s, 0.5 m/s²) a slot 10 m on after the
+  // 20 s outage: 16 s measured (6.3 s when the robots rushed back unlimited).
+  EXPECT_LE(t_back - (t0 + outage), 40.0);
 
   ASSERT_TRUE(
       eventually([&] { return tb.get("/api/experiments/1").body["status"] == "finished"; }, 30s));
