@@ -11,13 +11,16 @@ add_library(server_lib
   robot_registry.cpp
   endpoint_probe.cpp
   experiment.cpp
-  hub.cpp
-  hub_records.cpp
+  reliable_sender.cpp
+  experiment_controller.cpp
+  controller_commands.cpp
+  controller_records.cpp
+  controller_leader_loss.cpp
+  controller_estop.cpp
+  controller_views.cpp
   leader_policy.cpp
   divergence.cpp
-  hub_policy.cpp
-  hub_estop.cpp
-  hub_snapshot.cpp
+  hub.cpp
   api.cpp
   store_api.cpp
   store_policy.cpp

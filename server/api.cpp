@@ -6,7 +6,7 @@
 namespace testbed::server {
 namespace {
 
-HttpResponse reply(const ApiReply& r) { return json_response(r.status, r.body); }
+HttpResponse reply(const CommandResult& r) { return json_response(http_status(r.status), r.body); }
 
 // The {id} of a route, or nullopt (the caller answers 404).
 std::optional<int> experiment_id(const HttpRequest& req) {
@@ -28,13 +28,41 @@ Handler with_id(F f) {
 
 }  // namespace
 
+int http_status(CommandStatus s) {
+  switch (s) {
+    case CommandStatus::kOk:
+      return 200;
+    case CommandStatus::kCreated:
+      return 201;
+    case CommandStatus::kInvalid:
+      return 400;
+    case CommandStatus::kNoSuchExperiment:
+      return 404;
+    case CommandStatus::kBusy:
+    case CommandStatus::kFinished:
+    case CommandStatus::kRefusedByDaemon:
+    case CommandStatus::kWaitingForDaemons:
+    case CommandStatus::kNeedsSimulatedPlants:
+      return 409;
+    case CommandStatus::kStoreNotRecording:
+    case CommandStatus::kStoreFailed:
+      return 503;
+    case CommandStatus::kStoreError:
+      return 500;
+  }
+  return 500;
+}
+
 void add_api_routes(Router& router, Hub& hub, boost::asio::io_context* io,
                     boost::asio::thread_pool* workers) {
-  router.add("GET", "/api/robots", [&hub](const HttpRequest&) { return reply(hub.robots()); });
+  router.add("GET", "/api/robots",
+             [&hub](const HttpRequest&) { return json_response(200, hub.robots()); });
   router.add("GET", "/api/udp", [&hub](const HttpRequest&) { return json_response(200, hub.udp_report()); });
   router.add_async("POST", "/api/experiments", [&hub, io, workers](HttpRequest req, HttpReply done) {
     if (req.body.empty()) return done(json_error(400, "the request body must be a scenario (JSON)"));
-    if (!workers || !io) return done(reply(hub.create_experiment(req.body)));
+    if (!workers || !io)
+      return hub.create_experiment(req.body, false,
+                                   [done](const CommandResult& r) { done(reply(r)); });
     // Parsed on the pool; the hub, which belongs to the io thread, takes the result there.
     boost::asio::post(*workers, [&hub, io, done = std::move(done), text = std::move(req.body)]() mutable {
       std::optional<sim::Scenario> sc;
@@ -45,8 +73,10 @@ void add_api_routes(Router& router, Hub& hub, boost::asio::io_context* io,
       } catch (const std::exception& e) {
         return done(json_error(500, e.what()));
       }
-      boost::asio::post(*io, [&hub, done = std::move(done), text = std::move(text), sc = std::move(sc)]() mutable {
-        done(reply(hub.create_experiment(std::move(*sc), false, text)));
+      boost::asio::post(*io, [&hub, done = std::move(done), text = std::move(text),
+                              sc = std::move(sc)]() mutable {
+        hub.create_experiment(std::move(*sc), false, text,
+                              [done](const CommandResult& r) { done(reply(r)); });
       });
     });
   });

@@ -13,6 +13,9 @@ namespace testbed::server {
 // routes are in store_api.h. The hub must outlive the router. With `workers`, a created
 // experiment's scenario is parsed there (a body can be 1 MiB) and handed to the hub on
 // `io`, the hub's thread; without, everything runs on the calling thread.
+// The HTTP status of a core's outcome (docs/api.md): the one place they are decided.
+int http_status(CommandStatus s);
+
 void add_api_routes(Router& router, Hub& hub, boost::asio::io_context* io = nullptr,
                     boost::asio::thread_pool* workers = nullptr);
 

@@ -3,6 +3,9 @@
 #include <chrono>
 #include <cmath>
 #include <ctime>
+#include <utility>
+
+#include "control/check.h"
 
 namespace testbed::server {
 
@@ -33,6 +36,89 @@ std::string iso8601(double unix_seconds) {
   return buf;
 }
 
+const char* to_string(Assignment a) {
+  switch (a) {
+    case Assignment::kUnbound:
+      return "unbound";
+    case Assignment::kBound:
+      return "bound";
+    case Assignment::kSending:
+      return "sending";
+    case Assignment::kAssigned:
+      return "assigned";
+    case Assignment::kRefused:
+      return "refused";
+  }
+  return "?";
+}
+
+const char* to_string(Route r) {
+  switch (r) {
+    case Route::kLeader:
+      return "leader";
+    case Route::kReference:
+      return "reference";
+    case Route::kToReference:
+      return "to_reference";
+    case Route::kToLeader:
+      return "to_leader";
+  }
+  return "?";
+}
+
+void ExperimentAgent::bind(std::uint32_t robot) {
+  if (robot == robot_id_ || robot == 0) return;
+  robot_id_ = robot;
+  if (assignment_ != Assignment::kRefused) assignment_ = Assignment::kBound;
+}
+
+void ExperimentAgent::unbind() {
+  robot_id_ = 0;
+  if (assignment_ != Assignment::kRefused) assignment_ = Assignment::kUnbound;
+}
+
+void ExperimentAgent::assign_sent() {
+  if (assignment_ == Assignment::kBound) assignment_ = Assignment::kSending;
+}
+
+void ExperimentAgent::assign_acked() {
+  if (assignment_ == Assignment::kSending) assignment_ = Assignment::kAssigned;
+}
+
+void ExperimentAgent::assign_refused(std::string reason) {
+  if (assignment_ != Assignment::kSending) return;
+  assignment_ = Assignment::kRefused;
+  refusal_ = std::move(reason);
+}
+
+void ExperimentAgent::assign_unanswered() {
+  if (assignment_ == Assignment::kSending) assignment_ = Assignment::kBound;
+}
+
+void ExperimentAgent::daemon_restarted() {
+  if (assignment_ == Assignment::kSending || assignment_ == Assignment::kAssigned)
+    assignment_ = Assignment::kBound;
+  switch_ended();
+}
+
+void ExperimentAgent::follow_reference() { route_ = Route::kReference; }
+
+void ExperimentAgent::follow_leader() { route_ = Route::kLeader; }
+
+void ExperimentAgent::switch_sent() {
+  if (route_ == Route::kReference)
+    route_ = Route::kToReference;
+  else if (route_ == Route::kLeader)
+    route_ = Route::kToLeader;
+}
+
+void ExperimentAgent::switch_ended() {
+  if (route_ == Route::kToReference)
+    route_ = Route::kReference;
+  else if (route_ == Route::kToLeader)
+    route_ = Route::kLeader;
+}
+
 Experiment::Experiment(int id, sim::Scenario scenario, double time_scale, bool auto_start)
     : id_(id),
       sc_(std::move(scenario)),
@@ -41,7 +127,16 @@ Experiment::Experiment(int id, sim::Scenario scenario, double time_scale, bool a
       auto_start_(auto_start),
       divergence_(sc_.divergence_bound),
       created_unix_(unix_now()) {
-  for (const sim::AgentSpec& a : sc_.agents) agents_.push_back({a.id});
+  for (const sim::AgentSpec& a : sc_.agents) {
+    agents_.emplace_back(a.id);
+    if (a.follows_reference()) {
+      leader_index_.emplace_back();
+      continue;
+    }
+    const int li = sc_.agent_index(a.leader);
+    TESTBED_CHECK(li >= 0, "Experiment: a leader that names no agent (parse_scenario checks)");
+    leader_index_.emplace_back(static_cast<std::size_t>(li));
+  }
 }
 
 ExperimentAgent* Experiment::agent(const std::string& id) {
@@ -52,30 +147,34 @@ ExperimentAgent* Experiment::agent(const std::string& id) {
 
 bool Experiment::streams_reference(std::size_t i) const {
   const ExperimentAgent& a = agents_[i];
-  return sc_.agents[i].follows_reference() || a.on_reference || a.switching;
+  return sc_.agents[i].follows_reference() || a.on_reference() || a.switching();
 }
 
 bool Experiment::relays_leader(std::size_t i) const {
   const ExperimentAgent& a = agents_[i];
-  return !sc_.agents[i].follows_reference() && (!a.on_reference || a.switching);
+  return !sc_.agents[i].follows_reference() && (!a.on_reference() || a.switching());
 }
 
 const ExperimentAgent* Experiment::agent_of_robot(std::uint32_t robot_id) const {
   for (const auto& a : agents_)
-    if (a.robot_id == robot_id && robot_id != 0) return &a;
+    if (a.robot_id() == robot_id && robot_id != 0) return &a;
   return nullptr;
+}
+
+ExperimentAgent* Experiment::agent_of_robot(std::uint32_t robot_id) {
+  return const_cast<ExperimentAgent*>(std::as_const(*this).agent_of_robot(robot_id));
 }
 
 bool Experiment::all_assigned() const {
   for (const auto& a : agents_)
-    if (!a.assigned) return false;
+    if (!a.assigned()) return false;
   return true;
 }
 
 std::vector<std::string> Experiment::waiting_for() const {
   std::vector<std::string> w;
   for (const auto& a : agents_)
-    if (!a.assigned) w.push_back(a.id);
+    if (!a.assigned()) w.push_back(a.id);
   return w;
 }
 
@@ -106,10 +205,10 @@ nlohmann::json Experiment::to_json(std::int64_t now_ns) const {
                       {"leader", spec.leader},
                       {"robot", spec.robot},
                       {"offset", {spec.follower.lx_off, spec.follower.ly_off}},
-                      {"robot_id", agents_[i].robot_id},
-                      {"assigned", agents_[i].assigned},
-                      {"refused", agents_[i].refused}});
-    if (agents_[i].refused) agents.back()["refusal"] = agents_[i].refusal;
+                      {"robot_id", agents_[i].robot_id()},
+                      {"assigned", agents_[i].assigned()},
+                      {"refused", agents_[i].refused()}});
+    if (agents_[i].refused()) agents.back()["refusal"] = agents_[i].refusal();
   }
   return {{"id", id_},
           {"name", sc_.name},

@@ -17,18 +17,66 @@ namespace testbed::server {
 enum class ExperimentStatus { kCreated, kRunning, kFinished, kStopped, kAborted };
 const char* to_string(ExperimentStatus s);
 
-struct ExperimentAgent {
-  std::string id;               // agent id = daemon name
-  std::uint32_t robot_id = 0;   // the daemon playing it, once bound
-  bool assigned = false;        // the daemon ACKed its ASSIGN
-  bool refused = false;         // the daemon refused it
-  std::string refusal{};        // why, as its ACK said ("refused: ...")
-  std::uint32_t assign_seq = 0; // seq of the outstanding ASSIGN
-  // leader_loss "reference": its robot leader is lost, so it follows the reference with the
-  // offsets of its leader chain composed (server/leader_policy.h).
-  bool on_reference = false;
-  bool switching = false;  // a re-ASSIGN to or from the reference waits for its ACK
+// Where an agent's ASSIGN stands. unbound → bound (a daemon of its name is connected) →
+// sending (ASSIGN sent, resent until its ACK) → assigned, or refused (the daemon's ACK said
+// no: sticky, the experiment must be created again), or back to bound (no answer, or the
+// daemon came back without its assignment: sent again).
+enum class Assignment { kUnbound, kBound, kSending, kAssigned, kRefused };
+const char* to_string(Assignment a);
+
+// What an agent with a robot leader follows (leader_loss "reference",
+// server/leader_policy.h). kLeader: its scenario's leader (for an agent that follows the
+// reference in the scenario, always this). kReference: the reference with the offsets of
+// its leader chain composed, while its robot leader is lost. kToReference / kToLeader: a
+// re-ASSIGN to that route waits for its ACK; meanwhile it gets both streams (its daemon
+// keeps one slot of each).
+enum class Route { kLeader, kReference, kToReference, kToLeader };
+const char* to_string(Route r);
+
+// One agent of an experiment and the daemon that plays it. The transitions are the
+// methods; each names the states it leaves from, and is a no-op from the others.
+class ExperimentAgent {
+ public:
+  explicit ExperimentAgent(std::string agent_id) : id(std::move(agent_id)) {}
+
+  std::string id;                             // agent id = daemon name
   std::optional<control::Pose2> last_pose{};  // from its newest STATE in this experiment
+
+  std::uint32_t robot_id() const { return robot_id_; }  // 0 while unbound
+  Assignment assignment() const { return assignment_; }
+  bool assigned() const { return assignment_ == Assignment::kAssigned; }
+  bool refused() const { return assignment_ == Assignment::kRefused; }
+  const std::string& refusal() const { return refusal_; }  // why, as its ACK said
+  // An ASSIGN is due: bound, neither sent nor answered.
+  bool needs_assign() const { return assignment_ == Assignment::kBound; }
+  Route route() const { return route_; }
+  // Its route is (or is becoming) the reference in place of its robot leader.
+  bool on_reference() const { return route_ == Route::kReference || route_ == Route::kToReference; }
+  bool switching() const { return route_ == Route::kToReference || route_ == Route::kToLeader; }
+
+  // The daemon `robot` plays it (a new id: its assignment is due again). A refusal stays.
+  void bind(std::uint32_t robot);
+  // No daemon plays it any more (an older experiment taking the daemons back). A refusal stays.
+  void unbind();
+  void assign_sent();                       // bound → sending
+  void assign_acked();                      // sending → assigned
+  void assign_refused(std::string reason);  // sending → refused
+  void assign_unanswered();                 // sending → bound: sent again
+  // Its daemon came back without its assignment: sending / assigned → bound; a switch
+  // under way is dropped (the new ASSIGN has the route as it stands).
+  void daemon_restarted();
+  // leader_loss "reference": the route it is to follow (a switch under way keeps its target
+  // and is restarted by the caller).
+  void follow_reference();
+  void follow_leader();
+  void switch_sent();   // kReference → kToReference, kLeader → kToLeader
+  void switch_ended();  // kToReference → kReference, kToLeader → kLeader
+
+ private:
+  std::uint32_t robot_id_ = 0;
+  Assignment assignment_ = Assignment::kUnbound;
+  std::string refusal_{};
+  Route route_ = Route::kLeader;
 };
 
 class Experiment {
@@ -49,7 +97,11 @@ class Experiment {
   std::vector<ExperimentAgent>& agents() { return agents_; }
   const std::vector<ExperimentAgent>& agents() const { return agents_; }
   ExperimentAgent* agent(const std::string& id);
+  // The index of agent i's robot leader, or nullopt when it follows the reference (checked
+  // once at construction: parse_scenario proves every leader names an agent).
+  std::optional<std::size_t> leader_index(std::size_t i) const { return leader_index_.at(i); }
   const ExperimentAgent* agent_of_robot(std::uint32_t robot_id) const;
+  ExperimentAgent* agent_of_robot(std::uint32_t robot_id);
   bool all_assigned() const;
   // Agent i gets the REFERENCE stream: it follows the reference, by the scenario or because
   // its robot leader is lost, or it is switching to or from it.
@@ -80,6 +132,7 @@ class Experiment {
   ExperimentStatus status_ = ExperimentStatus::kCreated;
   std::string stop_reason_;
   std::vector<ExperimentAgent> agents_;
+  std::vector<std::optional<std::size_t>> leader_index_;
   DivergenceMonitor divergence_;
   std::int64_t start_ns_ = 0;
   double created_unix_ = 0, started_unix_ = 0, ended_unix_ = 0;

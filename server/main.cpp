@@ -205,13 +205,14 @@ int main(int argc, char** argv) {
   hc.catalog = &*catalog;
   hc.auth.key = std::move(key);
   hc.auth.verbose = !o.quiet;
+  // Store reads, request parsing and the catalog's inserts for the HTTP API, off the io
+  // thread (it streams to the robots).
+  asio::thread_pool queries(2);
+  hc.workers = &queries;
   std::optional<server::Hub> hub;
   server::Router router;
   std::shared_ptr<server::Telemetry> telemetry;  // the dashboard's feed, GET /ws
   std::optional<server::HttpServer> http;
-  // Store reads and request parsing for the HTTP API, off the io thread (it streams to the
-  // robots).
-  asio::thread_pool queries(2);
   std::optional<server::StoreApi> store_api;
   try {
     hub.emplace(io, hc);
@@ -288,8 +289,9 @@ int main(int argc, char** argv) {
               token.c_str());
   std::fflush(stdout);
   if (run) {
-    const server::ApiReply r = hub->create_experiment(std::move(*run), true);
-    if (r.status >= 300) std::fprintf(stderr, "testbed-server: --run: %s\n", r.body.dump().c_str());
+    hub->create_experiment(std::move(*run), true, "", [](const server::CommandResult& r) {
+      if (!r.ok()) std::fprintf(stderr, "testbed-server: --run: %s\n", r.body.dump().c_str());
+    });
   }
 
   // SIGUSR1: E-STOP, as POST /api/estop (for a lab whose HTTP is unreachable).

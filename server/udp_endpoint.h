@@ -15,6 +15,7 @@
 
 #include "protocol/auth.h"
 #include "protocol/messages.h"
+#include "server/transport.h"
 
 namespace testbed::server {
 
@@ -25,7 +26,7 @@ struct UdpAuthConfig {
   bool verbose = true;  // says once on stderr when datagrams are dropped for a key mismatch
 };
 
-class UdpEndpoint {
+class UdpEndpoint final : public Transport {
  public:
   // `datagram` is the header and body only (a signed datagram's trailer is cut off).
   using Handler = std::function<void(const boost::asio::ip::udp::endpoint& from,
@@ -35,7 +36,8 @@ class UdpEndpoint {
   void start();
   void close();
   // Encodes with the server's sender id and the next sequence number; returns that seq.
-  std::uint32_t send(const boost::asio::ip::udp::endpoint& to, const protocol::Message& msg);
+  std::uint32_t send(const boost::asio::ip::udp::endpoint& to,
+                     const protocol::Message& msg) override;
   std::uint16_t port() const { return port_; }
   // The socket's receive buffer as the kernel granted it [bytes] (kReceiveBuffer asked).
   int receive_buffer() const { return receive_buffer_; }

@@ -36,9 +36,9 @@ TEST(Experiment, AgentsComeFromTheScenarioInFileOrder) {
   const char* ids[] = {"a1", "a2", "a3", "a4"};
   for (std::size_t i = 0; i < 4; ++i) {
     EXPECT_EQ(e.agents()[i].id, ids[i]);
-    EXPECT_EQ(e.agents()[i].robot_id, 0u);
-    EXPECT_FALSE(e.agents()[i].assigned);
-    EXPECT_FALSE(e.agents()[i].refused);
+    EXPECT_EQ(e.agents()[i].robot_id(), 0u);
+    EXPECT_EQ(e.agents()[i].assignment(), Assignment::kUnbound);
+    EXPECT_EQ(e.agents()[i].route(), Route::kLeader);
   }
   EXPECT_EQ(e.agent("a3"), &e.agents()[2]);
   EXPECT_EQ(e.agent("a9"), nullptr);
@@ -56,8 +56,8 @@ TEST(Experiment, AgentsComeFromTheScenarioInFileOrder) {
 TEST(Experiment, AgentOfRobotFindsOnlyBoundRobots) {
   Experiment e = make();
   EXPECT_EQ(e.agent_of_robot(0), nullptr);  // unbound agents all have robot_id 0
-  e.agent("a2")->robot_id = 11;
-  e.agent("a4")->robot_id = 12;
+  e.agent("a2")->bind(11);
+  e.agent("a4")->bind(12);
   EXPECT_EQ(e.agent_of_robot(11), e.agent("a2"));
   EXPECT_EQ(e.agent_of_robot(12), e.agent("a4"));
   EXPECT_EQ(e.agent_of_robot(13), nullptr);
@@ -68,16 +68,100 @@ TEST(Experiment, AllAssignedAndWaitingFor) {
   Experiment e = make();
   EXPECT_FALSE(e.all_assigned());
   EXPECT_EQ(e.waiting_for(), (std::vector<std::string>{"a1", "a2", "a3", "a4"}));
-  e.agent("a1")->assigned = true;
-  e.agent("a3")->assigned = true;
+  auto assign = [&](const char* id, bool ok) {
+    ExperimentAgent& a = *e.agent(id);
+    a.bind(7);
+    a.assign_sent();
+    ok ? a.assign_acked() : a.assign_refused("refused: bad gains");
+  };
+  assign("a1", true);
+  assign("a3", true);
   EXPECT_FALSE(e.all_assigned());
   EXPECT_EQ(e.waiting_for(), (std::vector<std::string>{"a2", "a4"}));
-  e.agent("a4")->refused = true;  // refused is not assigned
+  assign("a4", false);  // refused is not assigned
   EXPECT_EQ(e.waiting_for(), (std::vector<std::string>{"a2", "a4"}));
-  e.agent("a2")->assigned = true;
-  e.agent("a4")->assigned = true;
-  EXPECT_TRUE(e.all_assigned());
-  EXPECT_TRUE(e.waiting_for().empty());
+  assign("a2", true);
+  EXPECT_EQ(e.waiting_for(), (std::vector<std::string>{"a4"}));
+  EXPECT_FALSE(e.all_assigned());
+  // A refusal stays: the experiment must be created again with values the daemon takes.
+  e.agent("a4")->unbind();
+  e.agent("a4")->bind(8);
+  EXPECT_TRUE(e.agent("a4")->refused());
+  EXPECT_EQ(e.agent("a4")->refusal(), "refused: bad gains");
+}
+
+TEST(ExperimentAgent, AssignmentTransitions) {
+  ExperimentAgent a("a1");
+  EXPECT_EQ(a.assignment(), Assignment::kUnbound);
+  a.assign_sent();  // nothing to send while unbound
+  EXPECT_EQ(a.assignment(), Assignment::kUnbound);
+  a.bind(5);
+  EXPECT_EQ(a.robot_id(), 5u);
+  EXPECT_TRUE(a.needs_assign());
+  a.assign_acked();  // no ACK of an ASSIGN not sent
+  EXPECT_EQ(a.assignment(), Assignment::kBound);
+  a.assign_sent();
+  EXPECT_EQ(a.assignment(), Assignment::kSending);
+  a.assign_unanswered();  // gave up: sent again
+  EXPECT_EQ(a.assignment(), Assignment::kBound);
+  a.assign_sent();
+  a.assign_acked();
+  EXPECT_TRUE(a.assigned());
+  a.bind(5);  // the same daemon: nothing changes
+  EXPECT_TRUE(a.assigned());
+  a.daemon_restarted();
+  EXPECT_EQ(a.assignment(), Assignment::kBound);
+  a.assign_sent();
+  a.assign_refused("refused: bad gains");
+  EXPECT_TRUE(a.refused());
+  a.daemon_restarted();  // a refusal stays
+  EXPECT_TRUE(a.refused());
+  a.unbind();
+  EXPECT_EQ(a.robot_id(), 0u);
+  EXPECT_TRUE(a.refused());
+}
+
+TEST(ExperimentAgent, RouteTransitions) {
+  ExperimentAgent a("a2");
+  EXPECT_EQ(a.route(), Route::kLeader);
+  a.switch_ended();  // no switch under way
+  EXPECT_EQ(a.route(), Route::kLeader);
+  a.follow_reference();
+  EXPECT_TRUE(a.on_reference());
+  EXPECT_FALSE(a.switching());
+  a.switch_sent();
+  EXPECT_EQ(a.route(), Route::kToReference);
+  EXPECT_TRUE(a.on_reference());
+  EXPECT_TRUE(a.switching());
+  a.switch_ended();
+  EXPECT_EQ(a.route(), Route::kReference);
+  a.follow_leader();
+  a.switch_sent();
+  EXPECT_EQ(a.route(), Route::kToLeader);
+  EXPECT_FALSE(a.on_reference());
+  a.daemon_restarted();  // the switch is dropped; its target stays
+  EXPECT_EQ(a.route(), Route::kLeader);
+}
+
+TEST(Experiment, StreamsAndRelaysFollowTheRoute) {
+  Experiment e = make();     // a1 follows the reference, a3 follows a1
+  const std::size_t a2 = 2;  // a3
+  ASSERT_EQ(e.leader_index(0), std::nullopt);
+  ASSERT_EQ(e.leader_index(a2), std::optional<std::size_t>(0));
+  ASSERT_EQ(e.leader_index(3), std::optional<std::size_t>(1));
+  EXPECT_TRUE(e.streams_reference(0));
+  EXPECT_FALSE(e.relays_leader(0));
+  EXPECT_FALSE(e.streams_reference(a2));
+  EXPECT_TRUE(e.relays_leader(a2));
+  ExperimentAgent& a = e.agents()[a2];
+  EXPECT_EQ(a.id, "a3");
+  a.follow_reference();
+  a.switch_sent();  // both until the ACK
+  EXPECT_TRUE(e.streams_reference(a2));
+  EXPECT_TRUE(e.relays_leader(a2));
+  a.switch_ended();
+  EXPECT_TRUE(e.streams_reference(a2));
+  EXPECT_FALSE(e.relays_leader(a2));
 }
 
 TEST(Experiment, TimeIsZeroBeforeStart) {
@@ -158,9 +242,14 @@ bool iso_shaped(const std::string& s) {
 
 TEST(Experiment, ToJsonBeforeStart) {
   Experiment e = make(2.0, true);
-  e.agent("a2")->robot_id = 5;
-  e.agent("a2")->assigned = true;
-  e.agent("a3")->refused = true;
+  ExperimentAgent& a2 = *e.agent("a2");
+  a2.bind(5);
+  a2.assign_sent();
+  a2.assign_acked();
+  ExperimentAgent& a3 = *e.agent("a3");
+  a3.bind(6);
+  a3.assign_sent();
+  a3.assign_refused("refused: bad gains");
   const json j = e.to_json(77 * kS);
   EXPECT_EQ(j.at("id"), 3);
   EXPECT_EQ(j.at("name"), "circle-pentagon");
@@ -186,6 +275,8 @@ TEST(Experiment, ToJsonBeforeStart) {
   EXPECT_EQ(agents[1].at("offset"), json({0.5, -0.8}));
   EXPECT_EQ(agents[2].at("leader"), "a1");
   EXPECT_EQ(agents[2].at("refused"), true);
+  EXPECT_EQ(agents[2].at("refusal"), "refused: bad gains");
+  EXPECT_FALSE(agents[1].contains("refusal"));
   EXPECT_EQ(agents[3].at("leader"), "a2");
   EXPECT_EQ(agents[3].at("robot"), "agent2");
 }

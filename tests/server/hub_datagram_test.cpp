@@ -146,8 +146,8 @@ TEST_F(HubDatagrams, EveryKindOfBadDatagramIsCountedAndTheHubGoesOnServing) {
   run_until([&] { return p.got.size() == 2; });
   ASSERT_TRUE(std::holds_alternative<protocol::Pong>(p.got[1].message));
   EXPECT_EQ(std::get<protocol::Pong>(p.got[1].message).ping_id, 8u);
-  ASSERT_EQ(hub_->robots().body.size(), 1u);
-  EXPECT_EQ(hub_->robots().body[0]["name"], "a1");
+  ASSERT_EQ(hub_->robots().size(), 1u);
+  EXPECT_EQ(hub_->robots()[0]["name"], "a1");
 }
 
 TEST_F(HubDatagrams, DatagramsOfAKnownRobotFromAnotherAddressAreRejected) {
@@ -186,8 +186,8 @@ TEST_F(HubDatagrams, AnotherSecretTakesANameOnlyOnceItsHoldersSocketIsClosed) {
   const protocol::Welcome w = welcome(moved);
   EXPECT_EQ(w.status, protocol::WelcomeStatus::kOk);
   EXPECT_EQ(w.robot_id, id);
-  ASSERT_EQ(hub_->robots().body.size(), 1u);
-  EXPECT_EQ(hub_->robots().body[0]["endpoint"],
+  ASSERT_EQ(hub_->robots().size(), 1u);
+  EXPECT_EQ(hub_->robots()[0]["endpoint"],
             "127.0.0.1:" + std::to_string(moved.socket.local_endpoint().port()));
   // Its socket closes (the process is gone): now a restarted daemon gets the name, the id.
   const std::size_t before = restarted.got.size();
@@ -196,7 +196,7 @@ TEST_F(HubDatagrams, AnotherSecretTakesANameOnlyOnceItsHoldersSocketIsClosed) {
   const protocol::Welcome taken = welcome(restarted, before);
   EXPECT_EQ(taken.status, protocol::WelcomeStatus::kOk);
   EXPECT_EQ(taken.robot_id, id);
-  EXPECT_EQ(hub_->robots().body[0]["endpoint"],
+  EXPECT_EQ(hub_->robots()[0]["endpoint"],
             "127.0.0.1:" + std::to_string(restarted.socket.local_endpoint().port()));
 }
 
@@ -213,7 +213,7 @@ TEST_F(HubDatagrams, PastMaxRobotsNewNamesAreRefusedAsFull) {
   EXPECT_EQ(welcome(c).status, protocol::WelcomeStatus::kFull);
   send(a, encoded(hello("a1"), 0, 2));  // a known robot saying HELLO again still gets in
   EXPECT_EQ(welcome(a, 1).status, protocol::WelcomeStatus::kOk);
-  EXPECT_EQ(hub_->robots().body.size(), 2u);
+  EXPECT_EQ(hub_->robots().size(), 2u);
 }
 
 Bytes signed_with(const protocol::AuthKey& key, Bytes d, std::int64_t wall) {
@@ -262,7 +262,7 @@ TEST_F(HubDatagrams, WithAKeyOnlySignedFreshNewDatagramsReachTheHubAndItsReplies
   const nlohmann::json report = hub_->udp_report();
   EXPECT_EQ(report["key"], true);
   EXPECT_EQ(report["auth"]["replayed"], 1);
-  EXPECT_EQ(hub_->robots().body.size(), 1u);
+  EXPECT_EQ(hub_->robots().size(), 1u);
 }
 
 }  // namespace

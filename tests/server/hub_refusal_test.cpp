@@ -93,8 +93,9 @@ TEST_F(HubRefusal, ARefusedAssignIsAStoredEventAndAnApiError) {
   run_until([&] { return first<protocol::Welcome>().has_value(); });
   robot_id_ = first<protocol::Welcome>()->second.robot_id;
 
-  const ApiReply created = hub_->create_experiment(kScenario);
-  ASSERT_EQ(created.status, 201) << created.body.dump();
+  CommandResult created;  // without workers the catalog's insert runs at once
+  hub_->create_experiment(kScenario, false, [&](const CommandResult& r) { created = r; });
+  ASSERT_EQ(created.status, CommandStatus::kCreated) << created.body.dump();
   const int id = created.body["id"].get<int>();
   run_until([&] { return first<protocol::Assign>().has_value(); });
   const protocol::Header assign = first<protocol::Assign>()->first;
@@ -105,8 +106,8 @@ TEST_F(HubRefusal, ARefusedAssignIsAStoredEventAndAnApiError) {
   const json agent = hub_->experiment(id).body["agents"][0];
   EXPECT_EQ(agent.value("refusal", ""), why) << agent.dump();
 
-  const ApiReply start = hub_->start_experiment(id);
-  EXPECT_EQ(start.status, 409);
+  const CommandResult start = hub_->start_experiment(id);
+  EXPECT_EQ(start.status, CommandStatus::kRefusedByDaemon);
   const std::string error = start.body["error"].get<std::string>();
   EXPECT_NE(error.find("a1"), std::string::npos) << error;
   EXPECT_NE(error.find(why), std::string::npos) << error;

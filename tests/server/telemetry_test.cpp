@@ -407,6 +407,12 @@ class HubSnapshot : public ::testing::Test {
   HubSnapshot() : hub_(io_, {.udp = {asio::ip::make_address("127.0.0.1"), 0}, .verbose = false}) {
     hub_.on_event([this](const json& e) { events_.push_back(e); });
   }
+  // Without a catalog the hub creates at once.
+  CommandStatus create(const std::string& scenario) {
+    CommandStatus status = CommandStatus::kStoreError;
+    hub_.create_experiment(scenario, false, [&](const CommandResult& r) { status = r.status; });
+    return status;
+  }
 
   // A fake daemon: HELLO from its own socket, and its robot id from the WELCOME.
   struct Daemon {
@@ -472,7 +478,7 @@ TEST_F(HubSnapshot, WithoutRobotsOrExperiment) {
 }
 
 TEST_F(HubSnapshot, CreatedExperimentAndItsEvent) {
-  ASSERT_EQ(hub_.create_experiment(circle_pentagon()).status, 201);
+  ASSERT_EQ(create(circle_pentagon()), CommandStatus::kCreated);
   const json s = hub_.snapshot();
   EXPECT_EQ(s["experiment"],
             json({{"id", 1}, {"status", "created"}, {"t", 0.0}, {"duration", 60.0}}));
@@ -501,7 +507,7 @@ TEST_F(HubSnapshot, RobotsWithTheirStateLeaderAndLeaderPoint) {
   st.ex = 0.03, st.ey = -0.04, st.tau_r = 1.25, st.tau_l = -0.5;
   send(a1, st);
   run_until([&] { return !robot(hub_.snapshot(), "a1")["x"].is_null(); });
-  ASSERT_EQ(hub_.create_experiment(circle_pentagon()).status, 201);  // binds a1 and a3 at once
+  ASSERT_EQ(create(circle_pentagon()), CommandStatus::kCreated);  // binds a1 and a3 at once
 
   const json s = hub_.snapshot();
   ASSERT_EQ(s["robots"].size(), 3u);
