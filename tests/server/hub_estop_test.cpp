@@ -1,4 +1,4 @@
-// E-STOP without HTTP at the hub (server/hub_estop.cpp): an ESTOP from an operator's tool
+// E-STOP without HTTP at the hub (server/controller_estop.cpp): an ESTOP from an operator's tool
 // (sender kOperatorId, an endpoint the hub does not know) E-STOPs every daemon, and the
 // tool gets ESTOP_REPORTs: one at once, one when every daemon has ACKed (or given up).
 #include <gtest/gtest.h>
