@@ -61,8 +61,10 @@ TEST_F(Core, AnOperatorsUdpEstopIsReportedAtOnceAndWhenEveryDaemonAcked) {
 TEST_F(Core, ADaemonThatNeverAcksEndsTheRoundUnacknowledged) {
   Daemon& a1 = join("a1");
   Daemon& a2 = join("a2");
+  Daemon op = daemon("operator");
   silent_.insert("a2");
-  core_.estop(now_, "SIGUSR1");
+  silent_.insert("operator");
+  feed(op, protocol::Estop{}, protocol::kOperatorId);
   ack<protocol::Estop>(a1);
   run_for(2 * kS);
   EXPECT_TRUE(events("estop_unacknowledged").empty());
@@ -70,6 +72,11 @@ TEST_F(Core, ADaemonThatNeverAcksEndsTheRoundUnacknowledged) {
   run_for(2 * kS);
   ASSERT_EQ(events("estop_unacknowledged").size(), 1u);
   EXPECT_EQ(events("estop_unacknowledged")[0]["detail"], json({{"robots", 2}, {"acked", 1}}));
+  const auto reports = transport_.to<protocol::EstopReport>(op.endpoint);
+  ASSERT_EQ(reports.size(), 2u);
+  EXPECT_EQ(reports[1].second.done, 1);
+  EXPECT_EQ(reports[1].second.robots, 2u);
+  EXPECT_EQ(reports[1].second.acked, 1u);
 }
 
 TEST_F(Core, AnEstopWithNoDaemonsIsDoneAtOnce) {

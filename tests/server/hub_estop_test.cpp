@@ -129,23 +129,6 @@ TEST_F(HubEstop, AnOperatorsEstopStopsEveryDaemonAndIsReportedOnceAllAcked) {
   EXPECT_EQ(hub_->rejected_datagrams(), 0u);
 }
 
-TEST_F(HubEstop, ADaemonThatNeverAcksIsReportedAsNotAcknowledged) {
-  Peer& a = robot("a1");
-  Peer& silent = robot("a2");
-  Peer& tool = peer();
-  send(tool, protocol::Estop{}, protocol::kOperatorId, 1);
-  ASSERT_TRUE(run_until([&] { return !all<protocol::Estop>(a).empty(); }));
-  ack_estops(a);
-  ASSERT_TRUE(run_until([&] {
-    const auto reports = all<protocol::EstopReport>(tool);
-    return !reports.empty() && reports.back().second.done == 1;
-  }));
-  const protocol::EstopReport last = all<protocol::EstopReport>(tool).back().second;
-  EXPECT_EQ(last.robots, 2u);
-  EXPECT_EQ(last.acked, 1u);
-  EXPECT_GT(all<protocol::Estop>(silent).size(), 1u) << "resent until it gave up";
-}
-
 TEST_F(HubEstop, WithNoDaemonsTheReportIsFinalAtOnce) {
   Peer& tool = peer();
   send(tool, protocol::Estop{}, protocol::kOperatorId, 1);
