@@ -57,7 +57,8 @@ CommandResult ExperimentController::can_create() const {
 
 CommandResult ExperimentController::add_experiment(std::int64_t now, int id, sim::Scenario sc,
                                                    bool auto_start) {
-  auto e = std::make_unique<Experiment>(id, std::move(sc), cfg_.time_scale, auto_start);
+  auto e = std::make_unique<Experiment>(id, std::move(sc), cfg_.time_scale, auto_start,
+                                        cfg_.wall_clock());
   Experiment& ex = *e;
   experiments_[id] = std::move(e);
   event(now, &ex, "", "created", {{"name", ex.scenario().name}, {"agents", ex.agents().size()}});

@@ -119,14 +119,15 @@ void ExperimentAgent::switch_ended() {
     route_ = Route::kLeader;
 }
 
-Experiment::Experiment(int id, sim::Scenario scenario, double time_scale, bool auto_start)
+Experiment::Experiment(int id, sim::Scenario scenario, double time_scale, bool auto_start,
+                       double created_unix)
     : id_(id),
       sc_(std::move(scenario)),
       traj_(sim::make_trajectory(sc_.reference)),
       time_scale_(time_scale),
       auto_start_(auto_start),
       divergence_(sc_.divergence_bound),
-      created_unix_(unix_now()) {
+      created_unix_(created_unix) {
   for (const sim::AgentSpec& a : sc_.agents) {
     agents_.emplace_back(a.id);
     if (a.follows_reference()) {
@@ -184,17 +185,18 @@ double Experiment::time_at(std::int64_t now_ns) const {
   return std::max(0.0, (now_ns - start_ns_) * 1e-9 * time_scale_);
 }
 
-void Experiment::mark_started(std::int64_t start_ns) {
+void Experiment::mark_started(std::int64_t start_ns, double started_unix) {
   start_ns_ = start_ns;
   status_ = ExperimentStatus::kRunning;
-  started_unix_ = unix_now();
+  started_unix_ = started_unix;
 }
 
-void Experiment::mark_ended(ExperimentStatus s, const std::string& reason, std::int64_t now_ns) {
+void Experiment::mark_ended(ExperimentStatus s, const std::string& reason, std::int64_t now_ns,
+                            double ended_unix) {
   ended_t_ = status_ == ExperimentStatus::kRunning ? std::min(time_at(now_ns), sc_.duration) : 0.0;
   status_ = s;
   stop_reason_ = reason;
-  ended_unix_ = unix_now();
+  ended_unix_ = ended_unix;
 }
 
 nlohmann::json Experiment::to_json(std::int64_t now_ns) const {

@@ -14,6 +14,10 @@
 
 namespace testbed::server {
 
+// Wall-clock time for records: seconds since the Unix epoch, and ISO 8601 UTC.
+double unix_now();
+std::string iso8601(double unix_seconds);
+
 enum class ExperimentStatus { kCreated, kRunning, kFinished, kStopped, kAborted };
 const char* to_string(ExperimentStatus s);
 
@@ -81,7 +85,10 @@ class ExperimentAgent {
 
 class Experiment {
  public:
-  Experiment(int id, sim::Scenario scenario, double time_scale, bool auto_start);
+  // `*_unix`: the wall-clock time of the change [s since 1970] (created, started, ended in
+  // to_json); the core passes its own wall clock in.
+  Experiment(int id, sim::Scenario scenario, double time_scale, bool auto_start,
+             double created_unix = unix_now());
 
   int id() const { return id_; }
   const sim::Scenario& scenario() const { return sc_; }
@@ -117,8 +124,9 @@ class Experiment {
   double time_at(std::int64_t now_ns) const;
   std::int64_t start_ns() const { return start_ns_; }
 
-  void mark_started(std::int64_t start_ns);
-  void mark_ended(ExperimentStatus s, const std::string& reason, std::int64_t now_ns);
+  void mark_started(std::int64_t start_ns, double started_unix = unix_now());
+  void mark_ended(ExperimentStatus s, const std::string& reason, std::int64_t now_ns,
+                  double ended_unix = unix_now());
 
   // Status, times and agents; `live` adds each agent's latest |e| and mode.
   nlohmann::json to_json(std::int64_t now_ns) const;
@@ -138,9 +146,5 @@ class Experiment {
   double created_unix_ = 0, started_unix_ = 0, ended_unix_ = 0;
   double ended_t_ = 0;
 };
-
-// Wall-clock time for records: seconds since the Unix epoch, and ISO 8601 UTC.
-double unix_now();
-std::string iso8601(double unix_seconds);
 
 }  // namespace testbed::server

@@ -366,7 +366,7 @@ void ExperimentController::on_assign_answer(std::int64_t now, int id, const std:
 
 void ExperimentController::begin(std::int64_t now, Experiment& e) {
   const std::int64_t t0 = now + kStartLeadNs;
-  e.mark_started(t0);
+  e.mark_started(t0, cfg_.wall_clock());
   record(db::StatusUpdate{e.id(), "running", cfg_.wall_clock(), 0, ""});
   record_agents(e);
   for (const auto& a : e.agents())
@@ -414,7 +414,7 @@ void ExperimentController::end(std::int64_t now, Experiment& e, ExperimentStatus
                                const std::string& reason) {
   if (e.finished()) return;
   const bool was_running = e.status() == ExperimentStatus::kRunning;
-  e.mark_ended(status, reason, now);
+  e.mark_ended(status, reason, now, cfg_.wall_clock());
   if (was_running) next_stream_ns_ = 0;
   for (const auto& a : e.agents())
     if (a.robot_id() && reason != "estop")

@@ -1,5 +1,7 @@
 #include "server/leader_policy.h"
 
+#include "control/check.h"
+
 namespace testbed::server {
 
 control::FollowerConfig composed_follower(const sim::Scenario& sc, std::size_t i) {
@@ -11,7 +13,10 @@ control::FollowerConfig composed_follower(const sim::Scenario& sc, std::size_t i
     lx += a->follower.gains.L + a->follower.lx_off;
     ly += a->follower.ly_off;
     if (a->follows_reference()) break;
-    a = &sc.agents[static_cast<std::size_t>(sc.agent_index(a->leader))];
+    const int li = sc.agent_index(a->leader);
+    TESTBED_CHECK(li >= 0,
+                  "composed_follower: a leader that names no agent (parse_scenario checks)");
+    a = &sc.agents[static_cast<std::size_t>(li)];
   }
   f.lx_off = lx - f.gains.L;
   f.ly_off = ly;

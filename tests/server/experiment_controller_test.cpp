@@ -15,7 +15,9 @@ TEST_F(Core, AnExperimentGoesFromCreatedToRunningToFinished) {
   Daemon& a1 = join("a1");
   const int id = create();
   EXPECT_EQ(core_.experiment(now_, id).body["status"], "created");
+  EXPECT_EQ(core_.experiment(now_, id).body["created"], iso8601(1.7e9));  // the core's wall clock
   ASSERT_EQ(events("created").size(), 1u);
+  EXPECT_EQ(events("created")[0]["t_wall"], 1.7e9);
   // a1 is bound and assigned at once; a2's daemon is not here yet.
   ASSERT_EQ(count<protocol::Assign>(a1), 1u);
   const protocol::Assign as1 = transport_.to<protocol::Assign>(a1.endpoint)[0].second;
