@@ -4,6 +4,8 @@
 // rejoining mid-run. Every input is a protocol message or a command at a time.
 #include <gtest/gtest.h>
 
+#include <cmath>
+
 #include "tests/server/controller_fixture.h"
 
 namespace testbed::server::test {
@@ -291,6 +293,32 @@ TEST_F(Core, ARobotPastTheDivergenceBoundStopsTheRun) {
   feed(daemons_["a2"], state(id, Mode::kRunning, 0.12, 7.0));  // and growing: 7 > 1.1 × 6
   EXPECT_EQ(events("diverged").size(), 1u);
   EXPECT_EQ(core_.experiment(now_, id).body["stop_reason"], "diverged");
+}
+
+TEST_F(Core, TheSnapshotShowsEachRobotsLeaderAndThePointItFollows) {
+  const int id = running();
+  run_for(kStartLeadNs + kS);
+  protocol::State s = state(id, Mode::kRunning, 1.0);
+  s.x = 3.0, s.y = 4.0;
+  feed(daemons_["a1"], s);
+  const json snap = core_.snapshot(now_);
+  EXPECT_EQ(snap["type"], "snapshot");
+  EXPECT_EQ(snap["t_wall"], 1.7e9);
+  EXPECT_EQ(snap["experiment"]["status"], "running");
+  EXPECT_DOUBLE_EQ(snap["experiment"]["t"].get<double>(), 1.0);
+  ASSERT_EQ(snap["robots"].size(), 2u);
+  const json& r1 = snap["robots"][0];
+  const json& r2 = snap["robots"][1];
+  EXPECT_EQ(r1["name"], "a1");
+  EXPECT_EQ(r1["leader"], "reference");
+  // The circle's pd(1 s): 0.5 m/s along a turn of 0.1 rad/s from the origin.
+  EXPECT_NEAR(r1["leader_point"][0].get<double>(), 5.0 * std::sin(0.1), 1e-9);
+  EXPECT_NEAR(r1["leader_point"][1].get<double>(), 5.0 * (1 - std::cos(0.1)), 1e-9);
+  EXPECT_EQ(r1["x"], 3.0);
+  EXPECT_EQ(r2["leader"], "a1");
+  EXPECT_EQ(r2["leader_point"], json({3.0, 4.0}));  // its leader's newest pose
+  EXPECT_TRUE(r2["x"].is_null());                   // no STATE of its own yet
+  EXPECT_EQ(snap["store"]["ok"], true);
 }
 
 }  // namespace
