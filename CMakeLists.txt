@@ -47,11 +47,27 @@ endif()
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(nlohmann_json 3.10 REQUIRED)
 
-# Modules, lowest first. control/ links Eigen only: it may not see IO, JSON or clocks.
+# A library's folder is reachable as "<folder>/x.h" through the library only: the folder's
+# layer directory holds one link to it, and the library exports that directory. A target
+# then sees the folders of the libraries it links (directly or through them) and no others,
+# so control/ including "sim/..." does not compile. External headers in /usr/include
+# (Asio, SQLite, nlohmann) are reachable by every folder: tests/architecture checks those
+# against docs/architecture.md.
+function(testbed_layer target folder)
+  set(dir ${CMAKE_BINARY_DIR}/layers/${folder})
+  file(MAKE_DIRECTORY ${dir})
+  file(CREATE_LINK ${PROJECT_SOURCE_DIR}/${folder} ${dir}/${folder} SYMBOLIC)
+  target_include_directories(${target} PUBLIC ${dir})
+endfunction()
+
+# Modules, lowest first (docs/architecture.md). control/ links Eigen and common/ only: it
+# may not see IO, JSON or clocks.
 add_subdirectory(common)
 add_subdirectory(control)
+add_subdirectory(identify)
+add_subdirectory(scenario)
 add_subdirectory(sim)
-foreach(module protocol server robot_client db)
+foreach(module protocol db server robot_client offline)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/CMakeLists.txt)
     add_subdirectory(${module})
   endif()

@@ -8,8 +8,8 @@
 #include "control/controller.h"
 #include "control/plant.h"
 #include "control/trajectory.h"
+#include "scenario/scenario.h"
 #include "sim/outputs.h"
-#include "sim/scenario.h"
 #include "sim/simulator.h"
 
 namespace {
@@ -66,12 +66,12 @@ BENCHMARK(BM_ReferenceCircle);
 // Simulator throughput: the circle pentagon (4 agents) at 1 kHz with 10 Hz logging into
 // CSV rows in memory. Reports agent-steps per second.
 void BM_SimulatorCirclePentagon(benchmark::State& st) {
-  auto j =
-      sim::load_scenario_file(std::string(TESTBED_SOURCE_DIR) + "/scenarios/circle_pentagon.json")
-          .source_json;
+  auto j = scenario::load_scenario_file(std::string(TESTBED_SOURCE_DIR) +
+                                        "/scenarios/circle_pentagon.json")
+               .source_json;
   j["duration"] = 10.0;
   j["log_rate"] = 10;
-  const sim::Scenario sc = sim::parse_scenario(j, "bench");
+  const scenario::Scenario sc = scenario::parse_scenario(j, "bench");
   long agent_steps = 0;
   std::string csv;
   for (auto _ : st) {

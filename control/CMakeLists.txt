@@ -1,6 +1,5 @@
-# control: the pure control library. Eigen only: no IO, JSON, files or clocks.
+# control: the pure control library. Eigen and common/ only: no IO, JSON, files or clocks.
 add_library(control
-  check.cpp
   robot_params.cpp
   plant.cpp
   ly_comp.cpp
@@ -10,5 +9,5 @@ add_library(control
   odometry.cpp
   diagnostics.cpp
   motion_limits.cpp)
-target_include_directories(control PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(control PUBLIC Eigen3::Eigen)
+testbed_layer(control control)
+target_link_libraries(control PUBLIC common Eigen3::Eigen)

@@ -15,10 +15,9 @@ add_library(db
   stats.cpp
   identify.cpp
   terminal_text.cpp)
-target_include_directories(db PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(db PUBLIC SQLite::SQLite3 Threads::Threads nlohmann_json::nlohmann_json
-                      PRIVATE Eigen3::Eigen)
+testbed_layer(db db)
+target_link_libraries(db PUBLIC identify SQLite::SQLite3 Threads::Threads nlohmann_json::nlohmann_json)
 
 add_executable(testbed-db testbed_db_main.cpp)
-# sim: `identify --out` checks the robot file it writes with sim::load_robot_file.
-target_link_libraries(testbed-db PRIVATE db sim)
+# scenario: `identify --out` checks the robot file it writes with scenario::load_robot_file.
+target_link_libraries(testbed-db PRIVATE db scenario)

@@ -17,7 +17,8 @@
 #include "db/stats.h"
 #include "db/store.h"
 #include "db/terminal_text.h"
-#include "sim/scenario.h"
+#include "scenario/config_json.h"
+#include "scenario/scenario.h"
 
 namespace {
 
@@ -346,7 +347,7 @@ void print_identification(const Identification& id, const ExperimentRecord& e,
 // The robot file: checked with the simulator's own parser before and after writing.
 void write_robot_file(const Identification& id, const AgentRecord& a, const std::string& path) {
   const json robot = identified_robot(id, a.params);
-  testbed::sim::parse_robot_params(robot, path);
+  testbed::scenario::parse_robot_params(robot, path);
   nlohmann::ordered_json file;  // in the order of docs/scenarios.md
   for (const char* key : {"m", "J", "eta", "gamma", "l", "r", "max_torque"})
     if (robot.contains(key)) file[key] = robot[key];
@@ -354,7 +355,7 @@ void write_robot_file(const Identification& id, const AgentRecord& a, const std:
     std::ofstream f(path, std::ios::binary);
     if (!f || !(f << file.dump(2) << "\n")) throw std::runtime_error("cannot write " + path);
   }
-  const testbed::control::RobotParams back = testbed::sim::load_robot_file(path);
+  const testbed::control::RobotParams back = testbed::scenario::load_robot_file(path);
   if (back.m != id.linear.inertia.value || back.eta != id.linear.friction.value ||
       back.J != id.angular.inertia.value || back.gamma != id.angular.friction.value)
     throw std::runtime_error(path + ": the robot file does not read back as written");
@@ -366,7 +367,7 @@ int cmd_identify(const Store& s, bool as_json, std::int64_t id, const std::strin
   const AgentRecord a = must_get_agent(s, id, agent);
   const Identification r = identify_agent(s, e, a, options);
   if (as_json) {
-    json j = to_json(r);
+    json j = testbed::db::to_json(r);
     j["experiment"] = id;
     j["agent"] = a.agent;
     j["robot_file"] = r.ok() && !out_path.empty() ? json(out_path) : json();

@@ -2,6 +2,6 @@
 # authentication (HMAC-SHA256, OpenSSL). No IO besides reading the key file.
 find_package(OpenSSL REQUIRED)
 add_library(protocol messages.cpp auth.cpp)
-target_include_directories(protocol PUBLIC ${PROJECT_SOURCE_DIR})
+testbed_layer(protocol protocol)
 target_link_libraries(protocol PUBLIC control)  # robot parameters on the wire (robot_params.h)
 target_link_libraries(protocol PRIVATE OpenSSL::Crypto)

@@ -17,8 +17,9 @@ add_library(robot_lib
   serial_port.cpp
   serial_drive.cpp
   board_emulator.cpp)
-target_include_directories(robot_lib PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(robot_lib PUBLIC sim protocol Boost::boost Boost::system Threads::Threads)
+testbed_layer(robot_lib robot_client)
+# sim: the simulated plant behind SimDrive and the board emulator; scenario: robot files.
+target_link_libraries(robot_lib PUBLIC sim scenario protocol Boost::boost Boost::system Threads::Threads)
 
 add_executable(testbed-robot main.cpp)
 target_link_libraries(testbed-robot PRIVATE robot_lib)

@@ -18,7 +18,7 @@
 #include <vector>
 
 #include "robot_client/board_emulator.h"
-#include "sim/scenario.h"
+#include "scenario/scenario.h"
 
 namespace {
 
@@ -260,7 +260,7 @@ int main(int argc, char** argv) {
     if (*e.what()) std::fprintf(stderr, "testbed-board-emu: %s\n", e.what());
     std::fputs(kUsage, *e.what() ? stderr : stdout);
     return *e.what() ? 2 : 0;
-  } catch (const sim::ScenarioError& e) {
+  } catch (const scenario::ScenarioError& e) {
     std::fprintf(stderr, "testbed-board-emu: %s\n", e.what());
     return 2;
   }

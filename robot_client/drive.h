@@ -8,7 +8,7 @@
 
 #include "control/odometry.h"
 #include "control/plant.h"
-#include "sim/scenario.h"
+#include "scenario/scenario.h"
 
 namespace testbed::robot {
 
@@ -26,7 +26,7 @@ struct DriveReading {
 struct SimSetup {
   control::RobotParams params;
   control::Pose2 start;
-  std::optional<sim::OdometrySpec> odometry;
+  std::optional<scenario::OdometrySpec> odometry;
 };
 
 class Drive {

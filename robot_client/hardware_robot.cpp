@@ -7,7 +7,8 @@
 #include <sstream>
 #include <stdexcept>
 
-#include "sim/scenario.h"
+#include "scenario/config_json.h"
+#include "scenario/scenario.h"
 
 namespace testbed::robot {
 
@@ -31,31 +32,32 @@ int HardwareSpec::max_count(const control::RobotParams& params) const {
 }
 
 RobotFile parse_robot_file(const json& j, const std::string& source) {
-  if (!j.is_object()) throw sim::ScenarioError(source, "", "expected an object");
+  if (!j.is_object()) throw scenario::ScenarioError(source, "", "expected an object");
   json plant = j;
   plant.erase("ticks_per_rev");
   plant.erase("torque_per_count");
   RobotFile f;
-  f.params = sim::parse_robot_params(plant, source);
+  f.params = scenario::parse_robot_params(plant, source);
   const bool has_ticks = j.contains("ticks_per_rev"), has_scale = j.contains("torque_per_count");
   if (!has_ticks && !has_scale) return f;
   if (!has_ticks)
-    throw sim::ScenarioError(source, "ticks_per_rev", "required with torque_per_count");
+    throw scenario::ScenarioError(source, "ticks_per_rev", "required with torque_per_count");
   if (!has_scale)
-    throw sim::ScenarioError(source, "torque_per_count", "required with ticks_per_rev");
+    throw scenario::ScenarioError(source, "torque_per_count", "required with ticks_per_rev");
   const json& t = j["ticks_per_rev"];
   if (!t.is_number_integer() || t.get<long long>() <= 0 || t.get<long long>() > 1'000'000'000)
-    throw sim::ScenarioError(source, "ticks_per_rev", "expected a whole number in 1..1000000000");
+    throw scenario::ScenarioError(source, "ticks_per_rev",
+                                  "expected a whole number in 1..1000000000");
   const json& s = j["torque_per_count"];
   if (!s.is_number() || !std::isfinite(s.get<double>()))
-    throw sim::ScenarioError(source, "torque_per_count", "expected a number");
+    throw scenario::ScenarioError(source, "torque_per_count", "expected a number");
   HardwareSpec h{static_cast<int>(t.get<long long>()), s.get<double>()};
   try {
     h.validate(f.params);
   } catch (const std::invalid_argument& e) {
     const std::string msg = e.what();
     const auto colon = msg.find(": ");
-    throw sim::ScenarioError(source, msg.substr(0, colon), msg.substr(colon + 2));
+    throw scenario::ScenarioError(source, msg.substr(0, colon), msg.substr(colon + 2));
   }
   f.hardware = h;
   return f;
@@ -65,15 +67,15 @@ RobotFile read_robot_file(const std::string& path) {
   errno = 0;
   std::ifstream in(path);
   if (!in)
-    throw sim::ScenarioError(path, "",
-                             std::string("cannot read: ") + std::strerror(errno ? errno : ENOENT));
+    throw scenario::ScenarioError(
+        path, "", std::string("cannot read: ") + std::strerror(errno ? errno : ENOENT));
   std::stringstream ss;
   ss << in.rdbuf();
   json j;
   try {
     j = json::parse(ss.str());
   } catch (const json::exception& e) {
-    throw sim::ScenarioError(path, "", std::string("invalid JSON: ") + e.what());
+    throw scenario::ScenarioError(path, "", std::string("invalid JSON: ") + e.what());
   }
   return parse_robot_file(j, path);
 }

@@ -1,7 +1,8 @@
 // A robot parameter file with the fields a real robot (or the board emulator) needs besides
 // its plant: {"m", "J", "eta", "gamma", "l", "r", "max_torque", "ticks_per_rev",
-// "torque_per_count"} (docs/hardware.md). The plant fields are parsed by sim::parse_robot_params,
-// unchanged; the two hardware fields are optional in the file and required for a serial drive.
+// "torque_per_count"} (docs/hardware.md). The plant fields are parsed by
+// scenario::parse_robot_params, unchanged; the two hardware fields are optional in the file and
+// required for a serial drive.
 #pragma once
 
 #include <nlohmann/json.hpp>
@@ -28,7 +29,7 @@ struct RobotFile {
   std::optional<HardwareSpec> hardware;  // both hardware fields present (validated), or neither
 };
 
-// Errors are sim::ScenarioError naming the source and the field.
+// Errors are scenario::ScenarioError naming the source and the field.
 RobotFile parse_robot_file(const nlohmann::json& j, const std::string& source);
 RobotFile read_robot_file(const std::string& path);
 

@@ -1,8 +1,8 @@
 // testbed-robot: the robot daemon. Runs the controller at a fixed rate against its
 // plant (the built-in simulator, or hardware) and reports its state to the server.
+#include <algorithm>
 #include <boost/asio/io_context.hpp>
 #include <boost/asio/ip/udp.hpp>
-#include <algorithm>
 #include <boost/asio/signal_set.hpp>
 #include <charconv>
 #include <cstdio>
@@ -15,7 +15,7 @@
 #include "robot_client/hardware_robot.h"
 #include "robot_client/serial_drive.h"
 #include "robot_client/sim_drive.h"
-#include "sim/scenario.h"
+#include "scenario/scenario.h"
 
 namespace {
 
@@ -168,7 +168,7 @@ int main(int argc, char** argv) {
     if (*e.what()) std::fprintf(stderr, "testbed-robot: %s\n", e.what());
     std::fputs(kUsage, *e.what() ? stderr : stdout);
     return *e.what() ? 2 : 0;
-  } catch (const sim::ScenarioError& e) {
+  } catch (const scenario::ScenarioError& e) {
     std::fprintf(stderr, "testbed-robot: %s\n", e.what());
     return 2;
   } catch (const protocol::KeyFileError& e) {

@@ -8,7 +8,7 @@
 
 #include "control/motion_limits.h"
 #include "protocol/robot_params.h"
-#include "sim/scenario.h"
+#include "scenario/scenario.h"
 
 namespace testbed::robot {
 
@@ -71,10 +71,11 @@ protocol::AckStatus vet_assign(const protocol::Assign& a, bool simulated,
   }
   if (a.has_odometry && (a.ticks_per_rev > INT_MAX || a.fix_every > INT_MAX))
     return AckStatus::kBadRobot;
-  if (a.control_rate == 0 || a.control_rate > sim::kMaxControlRate || a.report_rate == 0 ||
+  if (a.control_rate == 0 || a.control_rate > scenario::kMaxControlRate || a.report_rate == 0 ||
       a.report_rate > a.control_rate)
     return AckStatus::kBadRate;
-  if (!sim::live_timeouts_valid(a.hold_timeout, a.stop_timeout)) return AckStatus::kBadTimeouts;
+  if (!scenario::live_timeouts_valid(a.hold_timeout, a.stop_timeout))
+    return AckStatus::kBadTimeouts;
   return AckStatus::kOk;
 }
 
@@ -102,7 +103,7 @@ bool RobotAgent::handle(const Command& c) {
       if (a.has_sim && drive_.simulated()) {
         SimSetup setup{p, {a.start_x, a.start_y, a.start_theta}, std::nullopt};
         if (a.has_odometry) {
-          sim::OdometrySpec o;
+          scenario::OdometrySpec o;
           o.encoder = {static_cast<int>(a.ticks_per_rev), a.zeta, a.noise, a.seed};
           o.fix_every = static_cast<int>(a.fix_every);
           setup.odometry = o;

@@ -27,8 +27,8 @@ add_library(server_lib
   static_files.cpp
   auth_token.cpp
   access_policy.cpp)
-target_include_directories(server_lib PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(server_lib PUBLIC sim protocol db build_info Boost::boost Boost::system Threads::Threads
+testbed_layer(server_lib server)
+target_link_libraries(server_lib PUBLIC scenario protocol db common build_info Boost::boost Boost::system Threads::Threads
   nlohmann_json::nlohmann_json)
 
 add_executable(testbed-server main.cpp)

@@ -36,11 +36,12 @@ void add_api_routes(Router& router, Hub& hub, boost::asio::io_context* io,
     if (req.body.empty()) return done(json_error(400, "the request body must be a scenario (JSON)"));
     if (!workers || !io) return done(reply(hub.create_experiment(req.body)));
     // Parsed on the pool; the hub, which belongs to the io thread, takes the result there.
-    boost::asio::post(*workers, [&hub, io, done = std::move(done), text = std::move(req.body)]() mutable {
-      std::optional<sim::Scenario> sc;
+    boost::asio::post(*workers, [&hub, io, done = std::move(done),
+                                 text = std::move(req.body)]() mutable {
+      std::optional<scenario::Scenario> sc;
       try {
-        sc = sim::parse_scenario_text(text, "scenario");
-      } catch (const sim::ScenarioError& e) {
+        sc = scenario::parse_scenario_text(text, "scenario");
+      } catch (const scenario::ScenarioError& e) {
         return done(json_response(400, {{"error", e.what()}, {"path", e.path()}, {"detail", e.detail()}}));
       } catch (const std::exception& e) {
         return done(json_error(500, e.what()));

@@ -33,15 +33,15 @@ std::string iso8601(double unix_seconds) {
   return buf;
 }
 
-Experiment::Experiment(int id, sim::Scenario scenario, double time_scale, bool auto_start)
+Experiment::Experiment(int id, scenario::Scenario scenario, double time_scale, bool auto_start)
     : id_(id),
       sc_(std::move(scenario)),
-      traj_(sim::make_trajectory(sc_.reference)),
+      traj_(scenario::make_trajectory(sc_.reference)),
       time_scale_(time_scale),
       auto_start_(auto_start),
       divergence_(sc_.divergence_bound),
       created_unix_(unix_now()) {
-  for (const sim::AgentSpec& a : sc_.agents) agents_.push_back({a.id});
+  for (const scenario::AgentSpec& a : sc_.agents) agents_.push_back({a.id});
 }
 
 ExperimentAgent* Experiment::agent(const std::string& id) {
@@ -101,7 +101,7 @@ void Experiment::mark_ended(ExperimentStatus s, const std::string& reason, std::
 nlohmann::json Experiment::to_json(std::int64_t now_ns) const {
   nlohmann::json agents = nlohmann::json::array();
   for (std::size_t i = 0; i < agents_.size(); ++i) {
-    const sim::AgentSpec& spec = sc_.agents[i];
+    const scenario::AgentSpec& spec = sc_.agents[i];
     agents.push_back({{"id", agents_[i].id},
                       {"leader", spec.leader},
                       {"robot", spec.robot},

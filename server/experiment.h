@@ -9,8 +9,8 @@
 #include <vector>
 
 #include "control/trajectory.h"
+#include "scenario/scenario.h"
 #include "server/divergence.h"
-#include "sim/scenario.h"
 
 namespace testbed::server {
 
@@ -33,10 +33,10 @@ struct ExperimentAgent {
 
 class Experiment {
  public:
-  Experiment(int id, sim::Scenario scenario, double time_scale, bool auto_start);
+  Experiment(int id, scenario::Scenario scenario, double time_scale, bool auto_start);
 
   int id() const { return id_; }
-  const sim::Scenario& scenario() const { return sc_; }
+  const scenario::Scenario& scenario() const { return sc_; }
   const control::Trajectory& reference() const { return *traj_; }
   ExperimentStatus status() const { return status_; }
   const std::string& stop_reason() const { return stop_reason_; }
@@ -73,7 +73,7 @@ class Experiment {
 
  private:
   int id_;
-  sim::Scenario sc_;
+  scenario::Scenario sc_;
   std::unique_ptr<control::Trajectory> traj_;
   double time_scale_;
   bool auto_start_;

@@ -315,8 +315,8 @@ void Hub::housekeeping() {
 }
 
 protocol::Assign Hub::make_assign(const Experiment& e, std::size_t i) const {
-  const sim::AgentSpec& a = e.scenario().agents[i];
-  const sim::Scenario& sc = e.scenario();
+  const scenario::AgentSpec& a = e.scenario().agents[i];
+  const scenario::Scenario& sc = e.scenario();
   const ExperimentAgent& ea = e.agents()[i];
   protocol::Assign m;
   m.experiment = static_cast<std::uint32_t>(e.id());
@@ -334,12 +334,12 @@ protocol::Assign Hub::make_assign(const Experiment& e, std::size_t i) const {
   m.ly_derivatives = f.ly_derivatives;
   m.Ke = f.gains.Ke, m.Kz = f.gains.Kz, m.L = f.gains.L;
   // Every narrowing below is within the parser's bounds (sim/scenario.h).
-  static_assert(sim::kMaxControlRate <= std::numeric_limits<std::uint16_t>::max());
+  static_assert(scenario::kMaxControlRate <= std::numeric_limits<std::uint16_t>::max());
   m.control_rate = static_cast<std::uint16_t>(sc.control_rate);
   // A robot leader reports every tick: its followers compute each tick on its state of that
   // tick, as offline (docs/control.md, Finding 5); the others at the log rate, 50 Hz at least.
   const bool leads = std::any_of(sc.agents.begin(), sc.agents.end(),
-                                 [&](const sim::AgentSpec& f) { return f.leader == a.id; });
+                                 [&](const scenario::AgentSpec& f) { return f.leader == a.id; });
   m.report_rate = static_cast<std::uint16_t>(
       leads ? sc.control_rate : std::min(sc.control_rate, std::max(sc.log_rate, 50)));
   m.hold_timeout = sc.hold_timeout, m.stop_timeout = sc.stop_timeout;
@@ -511,13 +511,13 @@ ApiReply Hub::robots() const {
 
 ApiReply Hub::create_experiment(const std::string& text, bool auto_start) {
   try {
-    return create_experiment(sim::parse_scenario_text(text, "scenario"), auto_start, text);
-  } catch (const sim::ScenarioError& e) {
+    return create_experiment(scenario::parse_scenario_text(text, "scenario"), auto_start, text);
+  } catch (const scenario::ScenarioError& e) {
     return {400, {{"error", e.what()}, {"path", e.path()}, {"detail", e.detail()}}};
   }
 }
 
-ApiReply Hub::create_experiment(sim::Scenario sc, bool auto_start, const std::string& text) {
+ApiReply Hub::create_experiment(scenario::Scenario sc, bool auto_start, const std::string& text) {
   if (Experiment* r = running())
     return error(409, "experiment " + std::to_string(r->id()) + " is running; stop it first");
   db::ExperimentRecord rec;

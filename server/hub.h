@@ -59,7 +59,8 @@ class Hub {
 
   ApiReply robots() const;
   ApiReply create_experiment(const std::string& scenario_text, bool auto_start = false);
-  ApiReply create_experiment(sim::Scenario scenario, bool auto_start, const std::string& text = "");
+  ApiReply create_experiment(scenario::Scenario scenario, bool auto_start,
+                             const std::string& text = "");
   // Whether the hub holds experiment `id` (the current server's experiments).
   bool has_experiment(int id) const { return find(id) != nullptr; }
   ApiReply start_experiment(int id);

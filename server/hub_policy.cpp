@@ -14,7 +14,7 @@ using nlohmann::json;
 
 void Hub::leader_lost(Experiment& e, const std::string& leader) {
   const auto& specs = e.scenario().agents;
-  const bool to_reference = e.scenario().leader_loss == sim::LeaderLossPolicy::kReference;
+  const bool to_reference = e.scenario().leader_loss == scenario::LeaderLossPolicy::kReference;
   for (std::size_t i = 0; i < specs.size(); ++i) {
     if (specs[i].leader != leader) continue;
     ExperimentAgent& a = e.agents()[i];

@@ -2,6 +2,7 @@
 // state changes become. Part of Hub (hub.h); split from hub.cpp by role.
 #include <nlohmann/json.hpp>
 
+#include "scenario/config_json.h"
 #include "server/hub.h"
 
 namespace testbed::server {
@@ -29,7 +30,7 @@ json Hub::store_json() const {
 void Hub::record_agents(const Experiment& e) {
   const auto& specs = e.scenario().agents;
   for (std::size_t i = 0; i < specs.size(); ++i) {
-    const sim::AgentSpec& a = specs[i];
+    const scenario::AgentSpec& a = specs[i];
     const RobotLink* l = registry_.by_id(e.agents()[i].robot_id);
     const bool hardware = l && l->plant == protocol::PlantKind::kHardware;
     const control::RobotParams& p = hardware ? l->params : a.params;
@@ -39,12 +40,12 @@ void Hub::record_agents(const Experiment& e) {
     r.daemon = l ? l->name : "";
     r.plant = hardware ? "hardware" : "sim";
     r.robot = hardware ? l->name : a.robot;
-    r.params = sim::robot_params_json(p).dump();
+    r.params = scenario::to_json(p).dump();
     r.leader = a.leader;
     r.lx_off = a.follower.lx_off;
     r.ly_off = a.follower.ly_off;
     r.ly_comp = control::to_string(a.follower.ly_comp);
-    r.gains = json{{"Ke", a.follower.gains.Ke}, {"Kz", a.follower.gains.Kz}, {"L", a.follower.gains.L}}.dump();
+    r.gains = scenario::to_json(a.follower.gains).dump();
     record(std::move(r));
   }
 }

@@ -41,7 +41,7 @@ json Hub::snapshot() const {
     // pd(t), or the leader robot's latest pose.
     if (const ExperimentAgent* a = e ? e->agent_of_robot(l->id) : nullptr) {
       const auto i = static_cast<std::size_t>(a - e->agents().data());
-      const sim::AgentSpec& spec = e->scenario().agents[i];
+      const scenario::AgentSpec& spec = e->scenario().agents[i];
       r["leader"] = spec.leader;
       if (spec.follows_reference()) {
         const Eigen::Vector2d p = e->reference().sample(t).p;

@@ -2,12 +2,12 @@
 
 namespace testbed::server {
 
-control::FollowerConfig composed_follower(const sim::Scenario& sc, std::size_t i) {
-  const sim::AgentSpec& me = sc.agents[i];
+control::FollowerConfig composed_follower(const scenario::Scenario& sc, std::size_t i) {
+  const scenario::AgentSpec& me = sc.agents[i];
   control::FollowerConfig f = me.follower;
   double lx = 0, ly = 0;
   // The scenario has no cycles (parse_scenario), so the chain ends at the reference.
-  for (const sim::AgentSpec* a = &me;;) {
+  for (const scenario::AgentSpec* a = &me;;) {
     lx += a->follower.gains.L + a->follower.lx_off;
     ly += a->follower.ly_off;
     if (a->follows_reference()) break;

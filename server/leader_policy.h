@@ -8,7 +8,7 @@
 #include <cstddef>
 
 #include "control/controller.h"
-#include "sim/scenario.h"
+#include "scenario/scenario.h"
 
 namespace testbed::server {
 
@@ -22,6 +22,6 @@ inline constexpr double kLeaderBackError = 0.02;
 // that `smooth` becomes `exact` when the composed Lxoff is outside the range its fit is
 // valid for (0 < Lxoff < 0.9 m), and L̇Y, L̈Y are then neglected. For an agent that
 // follows the reference already, its own law. Precondition: i < sc.agents.size().
-control::FollowerConfig composed_follower(const sim::Scenario& sc, std::size_t i);
+control::FollowerConfig composed_follower(const scenario::Scenario& sc, std::size_t i);
 
 }  // namespace testbed::server

@@ -14,18 +14,18 @@
 
 #include "db/store.h"
 #include "db/writer.h"
+#include "scenario/scenario.h"
 #include "server/access_policy.h"
 #include "server/api.h"
 #include "server/auth_token.h"
 #include "server/bind_error.h"
-#include "server/store_api.h"
 #include "server/http_server.h"
 #include "server/hub.h"
 #include "server/scenario_api.h"
 #include "server/static_files.h"
+#include "server/store_api.h"
 #include "server/telemetry.h"
 #include "server/websocket_session.h"
-#include "sim/scenario.h"
 
 namespace {
 
@@ -142,17 +142,17 @@ Options parse(int argc, char** argv) {
 
 int main(int argc, char** argv) {
   Options o;
-  std::optional<sim::Scenario> run;
+  std::optional<scenario::Scenario> run;
   std::optional<protocol::AuthKey> key;
   try {
     o = parse(argc, argv);
     if (!o.key.empty()) key = protocol::load_key_file(o.key);
-    if (!o.run.empty()) run = sim::load_scenario_file(o.run);
+    if (!o.run.empty()) run = scenario::load_scenario_file(o.run);
   } catch (const UsageError& e) {
     if (*e.what()) std::fprintf(stderr, "testbed-server: %s\n", e.what());
     std::fputs(kUsage, *e.what() ? stderr : stdout);
     return *e.what() ? 2 : 0;
-  } catch (const sim::ScenarioError& e) {
+  } catch (const scenario::ScenarioError& e) {
     std::fprintf(stderr, "%s\n", e.what());
     return 2;
   } catch (const protocol::KeyFileError& e) {

@@ -4,7 +4,7 @@
 #include <cmath>
 
 #include "protocol/robot_params.h"
-#include "sim/scenario.h"
+#include "scenario/config_json.h"
 
 namespace testbed::server {
 
@@ -158,9 +158,11 @@ nlohmann::json to_json(const RobotLink& l, std::int64_t now_ns) {
       {"late_datagrams", l.late},
       {"duplicate_datagrams", l.duplicates},
       {"states", l.states},
-      {"input_roundtrip_us", {{"p50", l.latency.percentile_us(50)}, {"p99", l.latency.percentile_us(99)},
-                              {"count", l.latency.count()}}},
-      {"params", sim::robot_params_json(l.params)},
+      {"input_roundtrip_us",
+       {{"p50", l.latency.percentile_us(50)},
+        {"p99", l.latency.percentile_us(99)},
+        {"count", l.latency.count()}}},
+      {"params", scenario::to_json(l.params)},
       {"state", nullptr}};
   if (l.state) {
     const protocol::State& s = *l.state;

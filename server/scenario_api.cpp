@@ -30,7 +30,7 @@ std::string read_all(const fs::path& path) {
   return s.str();
 }
 
-json summary(const sim::Scenario& sc) {
+json summary(const scenario::Scenario& sc) {
   json agents = json::array();
   for (const auto& a : sc.agents) agents.push_back(a.id);
   return {{"title", sc.name},
@@ -41,8 +41,8 @@ json summary(const sim::Scenario& sc) {
 
 }  // namespace
 
-json reference_path(const sim::Scenario& scenario, int points) {
-  const auto trajectory = sim::make_trajectory(scenario.reference);
+json reference_path(const scenario::Scenario& scenario, int points) {
+  const auto trajectory = scenario::make_trajectory(scenario.reference);
   json t = json::array(), x = json::array(), y = json::array();
   for (int k = 0; k < points; ++k) {
     const double tk = scenario.duration * k / (points - 1);
@@ -70,7 +70,7 @@ std::optional<int> reference_points(const HttpRequest& request, HttpResponse& er
   return points;
 }
 
-HttpResponse scenario_error(const sim::ScenarioError& e) {
+HttpResponse scenario_error(const scenario::ScenarioError& e) {
   return json_response(400, {{"error", e.what()}, {"path", e.path()}, {"detail", e.detail()}});
 }
 
@@ -103,10 +103,10 @@ void add_scenario_routes(Router& router, fs::path dir, boost::asio::thread_pool*
     for (const auto& f : files) {
       json item = {{"name", f.stem().string()}, {"file", f.filename().string()}};
       try {
-        const json s = summary(sim::load_scenario_file(f.string()));
+        const json s = summary(scenario::load_scenario_file(f.string()));
         item.update(s);
         item["agents"] = s["agents"].size();
-      } catch (const sim::ScenarioError& e) {
+      } catch (const scenario::ScenarioError& e) {
         item["error"] = e.what();
       }
       list.push_back(std::move(item));
@@ -131,10 +131,10 @@ void add_scenario_routes(Router& router, fs::path dir, boost::asio::thread_pool*
       // The check itself succeeds either way (200): a page validating as the user types
       // gets its answer without a failed request in the browser's console.
       try {
-        json out = summary(sim::parse_scenario_text(body, "scenario"));
+        json out = summary(scenario::parse_scenario_text(body, "scenario"));
         out["ok"] = true;
         return json_response(200, out);
-      } catch (const sim::ScenarioError& e) {
+      } catch (const scenario::ScenarioError& e) {
         return json_response(200, {{"ok", false}, {"error", e.what()}, {"path", e.path()}, {"detail", e.detail()}});
       }
     });
@@ -147,8 +147,9 @@ void add_scenario_routes(Router& router, fs::path dir, boost::asio::thread_pool*
     if (req.body.empty()) return reply(json_error(400, "the request body must be a scenario (JSON)"));
     reply_from_pool(workers, std::move(reply), [body = std::move(req.body), n = *points] {
       try {
-        return json_response(200, reference_path(sim::parse_scenario_text(body, "scenario"), n));
-      } catch (const sim::ScenarioError& e) {
+        return json_response(200,
+                             reference_path(scenario::parse_scenario_text(body, "scenario"), n));
+      } catch (const scenario::ScenarioError& e) {
         return scenario_error(e);
       }
     });

@@ -10,21 +10,21 @@
 #include <functional>
 #include <nlohmann/json.hpp>
 
+#include "scenario/scenario.h"
 #include "server/http_server.h"
-#include "sim/scenario.h"
 
 namespace testbed::server {
 
 // The reference trajectory pd(t) of `scenario` at `points` instants spread evenly over
 // [0, duration]: {"t": [...], "x": [...], "y": [...]} [s, m]. points in [2, 20000].
-nlohmann::json reference_path(const sim::Scenario& scenario, int points);
+nlohmann::json reference_path(const scenario::Scenario& scenario, int points);
 
 // The `points` query parameter of a reference route (default 1000), or nullopt with the
 // 400 answer in `error`.
 std::optional<int> reference_points(const HttpRequest& request, HttpResponse& error);
 
 // The 400 answer for a scenario that does not parse: {"error", "path", "detail"}.
-HttpResponse scenario_error(const sim::ScenarioError& e);
+HttpResponse scenario_error(const scenario::ScenarioError& e);
 
 // Adds GET /api/scenarios (the *.json files of `dir`, with name, title, agents, duration
 // and reference type; a file that does not parse is listed with its error),

@@ -16,7 +16,7 @@
 #include <string>
 #include <utility>
 
-#include "control/check.h"
+#include "common/check.h"
 
 namespace testbed::server {
 

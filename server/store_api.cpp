@@ -291,8 +291,9 @@ void reference(StoreApi& api, HttpRequest req, HttpReply reply) {
     const auto rec = s.experiment(id);
     if (!rec) return reply(no_experiment(req));
     try {
-      reply(json_response(200, reference_path(sim::parse_scenario_text(rec->scenario, "scenario"), points)));
-    } catch (const sim::ScenarioError& e) {
+      reply(json_response(
+          200, reference_path(scenario::parse_scenario_text(rec->scenario, "scenario"), points)));
+    } catch (const scenario::ScenarioError& e) {
       reply(json_error(500, "experiment " + std::to_string(id) + ": its stored scenario does not parse: " + e.what()));
     }
   });

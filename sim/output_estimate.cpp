@@ -66,13 +66,13 @@ std::uint64_t to_bytes(double v) {
 
 }  // namespace
 
-OutputEstimate estimate_outputs(const Scenario& sc, const OutputPlan& plan) {
+OutputEstimate estimate_outputs(const scenario::Scenario& sc, const OutputPlan& plan) {
   OutputEstimate e;
   const auto agents = static_cast<std::int64_t>(sc.agents.size());
   e.log_ticks = log_tick_count(sc);
   e.rows = e.log_ticks * agents;
   double id_bytes = 0;  // over one log tick, every agent
-  for (const AgentSpec& a : sc.agents) id_bytes += static_cast<double>(a.id.size());
+  for (const scenario::AgentSpec& a : sc.agents) id_bytes += static_cast<double>(a.id.size());
   const double ticks = static_cast<double>(e.log_ticks);
   if (plan.dir) {
     const double per_tick =

@@ -9,7 +9,7 @@
 #include <string_view>
 #include <vector>
 
-#include "sim/scenario.h"
+#include "scenario/scenario.h"
 
 namespace testbed::sim {
 
@@ -35,7 +35,7 @@ struct OutputEstimate {
   std::uint64_t total() const { return dir_bytes() + store_bytes; }
 };
 
-OutputEstimate estimate_outputs(const Scenario& scenario, const OutputPlan& plan);
+OutputEstimate estimate_outputs(const scenario::Scenario& scenario, const OutputPlan& plan);
 
 // "samples.csv 11 MB (50 404 rows), summary.json 5 kB, plot.svg 300 kB, store 12 MB":
 // the parts the plan writes.

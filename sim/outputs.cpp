@@ -33,7 +33,7 @@ void append_csv_row(std::string& out, const std::string& agent_id, const AgentTi
   out += '\n';
 }
 
-CsvSampleWriter::CsvSampleWriter(const std::string& path, const Scenario& sc)
+CsvSampleWriter::CsvSampleWriter(const std::string& path, const scenario::Scenario& sc)
     : sc_(sc), path_(path), f_(std::fopen(path.c_str(), "wb")) {
   if (!f_) throw std::runtime_error(path + ": cannot write: " + std::strerror(errno));
   buf_.reserve(1 << 20);
@@ -63,10 +63,10 @@ void CsvSampleWriter::close() {
   if (rc != 0) throw std::runtime_error(path_ + ": write failed: " + std::strerror(errno));
 }
 
-nlohmann::json make_summary(const Scenario& sc, const std::vector<AgentStats>& stats) {
+nlohmann::json make_summary(const scenario::Scenario& sc, const std::vector<AgentStats>& stats) {
   nlohmann::json agents = nlohmann::json::array();
   for (std::size_t i = 0; i < sc.agents.size(); ++i) {
-    const AgentSpec& a = sc.agents[i];
+    const scenario::AgentSpec& a = sc.agents[i];
     const AgentStats& s = stats[i];
     nlohmann::json j = {{"id", a.id},
                         {"leader", a.leader},
@@ -104,13 +104,13 @@ nlohmann::json make_summary(const Scenario& sc, const std::vector<AgentStats>& s
           {"agents", agents}};
 }
 
-PlotCollector::PlotCollector(const Scenario& sc, const control::Trajectory& reference,
+PlotCollector::PlotCollector(const scenario::Scenario& sc, const control::Trajectory& reference,
                              std::size_t capacity)
     : ref_(reference),
       title_(sc.name),
       reference_(capacity ? capacity : plot_series_capacity(sc.agents.size()),
                  snapshot_times(0, last_log_time(sc), PlotData{}.snapshots)) {
-  for (const AgentSpec& a : sc.agents) {
+  for (const scenario::AgentSpec& a : sc.agents) {
     ids_.emplace_back(a.id, a.leader);
     agents_.push_back(reference_);  // same capacity and snapshot instants, empty
   }

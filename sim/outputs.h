@@ -22,7 +22,7 @@ void append_csv_row(std::string& out, const std::string& agent_id, const AgentTi
 // Buffered writer of samples.csv. Throws std::runtime_error if the file cannot be written.
 class CsvSampleWriter {
  public:
-  CsvSampleWriter(const std::string& path, const Scenario& scenario);
+  CsvSampleWriter(const std::string& path, const scenario::Scenario& scenario);
   ~CsvSampleWriter();
   CsvSampleWriter(const CsvSampleWriter&) = delete;
   CsvSampleWriter& operator=(const CsvSampleWriter&) = delete;
@@ -31,7 +31,7 @@ class CsvSampleWriter {
 
  private:
   void flush();
-  const Scenario& sc_;
+  const scenario::Scenario& sc_;
   std::string path_;
   std::FILE* f_ = nullptr;
   std::string buf_;
@@ -40,7 +40,8 @@ class CsvSampleWriter {
 // summary.json: per agent final |e|, RMS and max |e| over the second half, max |τ|,
 // the time |e| last exceeded 0.05 m and, for odometry agents, max |z| over the second
 // half beside the Theorem 2 bound (γ′ = 0.5) and the max estimate error.
-nlohmann::json make_summary(const Scenario& scenario, const std::vector<AgentStats>& stats);
+nlohmann::json make_summary(const scenario::Scenario& scenario,
+                            const std::vector<AgentStats>& stats);
 
 inline constexpr double kTheorem2GammaPrime = 0.5;
 
@@ -50,7 +51,7 @@ inline constexpr double kTheorem2GammaPrime = 0.5;
 class PlotCollector {
  public:
   // capacity: poses kept by stride per series; 0 = plot_series_capacity(agents).
-  PlotCollector(const Scenario& scenario, const control::Trajectory& reference,
+  PlotCollector(const scenario::Scenario& scenario, const control::Trajectory& reference,
                 std::size_t capacity = 0);
   void add(const AgentTick& tick);
   PlotData data() const;

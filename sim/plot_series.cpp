@@ -4,7 +4,7 @@
 #include <cmath>
 #include <utility>
 
-#include "control/check.h"
+#include "common/check.h"
 
 namespace testbed::sim {
 

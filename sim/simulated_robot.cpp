@@ -3,7 +3,7 @@
 namespace testbed::sim {
 
 SimulatedRobot::SimulatedRobot(const control::RobotParams& params, const control::Pose2& start,
-                               const std::optional<OdometrySpec>& odometry, int substeps)
+                               const std::optional<scenario::OdometrySpec>& odometry, int substeps)
     : params_(params), state_{start.x, start.y, start.theta, 0.0, 0.0}, substeps_(substeps) {
   if (odometry) {
     encoder_.emplace(odometry->encoder, params.r);

@@ -7,7 +7,7 @@
 
 #include "control/odometry.h"
 #include "control/plant.h"
-#include "sim/scenario.h"
+#include "scenario/scenario.h"
 
 namespace testbed::sim {
 
@@ -22,7 +22,7 @@ class SimulatedRobot {
   // Without `odometry`, the encoders are ideal and an absolute fix comes every period
   // (a perfect overhead tracker), so the controller sees the true pose.
   SimulatedRobot(const control::RobotParams& params, const control::Pose2& start,
-                 const std::optional<OdometrySpec>& odometry, int substeps = 1);
+                 const std::optional<scenario::OdometrySpec>& odometry, int substeps = 1);
 
   // Integrates the plant over dt [s] under the held input u (substeps RK4 steps).
   SensedPeriod advance(const control::BodyInputs& u, double dt);

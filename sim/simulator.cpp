@@ -3,7 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
-#include "control/check.h"
+#include "common/check.h"
 #include "sim/simulated_robot.h"
 
 namespace testbed::sim {
@@ -14,9 +14,9 @@ using control::LeaderInfo;
 using control::RobotState;
 
 struct Simulator::Agent {
-  Agent(const AgentSpec& s, int substeps)
+  Agent(const scenario::AgentSpec& s, int substeps)
       : spec(&s), robot(s.params, s.start, s.odometry, substeps), estimate(s.start, s.params.l) {}
-  const AgentSpec* spec;
+  const scenario::AgentSpec* spec;
   int leader = -1;                      // index of the robot leader, -1 = reference
   SimulatedRobot robot;                 // the plant, its encoders and fixes
   control::OdometryEstimator estimate;  // what the controller believes
@@ -26,30 +26,31 @@ struct Simulator::Agent {
   long n_2nd = 0;
 };
 
-long control_tick_count(const Scenario& sc) {
+long control_tick_count(const scenario::Scenario& sc) {
   return std::lround(sc.duration * sc.control_rate) + 1;
 }
 
-long log_tick_count(const Scenario& sc) {
+long log_tick_count(const scenario::Scenario& sc) {
   return (control_tick_count(sc) - 1) / (sc.control_rate / sc.log_rate) + 1;
 }
 
-double tick_time(const Scenario& sc, long k) {
+double tick_time(const scenario::Scenario& sc, long k) {
   return static_cast<double>(k) * (1.0 / sc.control_rate);
 }
 
-double last_log_time(const Scenario& sc) {
+double last_log_time(const scenario::Scenario& sc) {
   return tick_time(sc, (log_tick_count(sc) - 1) * (sc.control_rate / sc.log_rate));
 }
 
-Simulator::Simulator(const Scenario& sc) : sc_(sc), traj_(make_trajectory(sc.reference)) {
+Simulator::Simulator(const scenario::Scenario& sc)
+    : sc_(sc), traj_(scenario::make_trajectory(sc.reference)) {
   order_ = sc.evaluation_order();
   dt_ = 1.0 / sc.control_rate;
   ticks_ = control_tick_count(sc);
   log_every_ = sc.control_rate / sc.log_rate;
   agents_.reserve(sc.agents.size());
   stats_.resize(sc.agents.size());
-  for (const AgentSpec& spec : sc.agents) {
+  for (const scenario::AgentSpec& spec : sc.agents) {
     Agent& a = agents_.emplace_back(spec, sc.substeps);
     a.leader = spec.follows_reference() ? -1 : sc.agent_index(spec.leader);
   }

@@ -15,14 +15,14 @@
 
 #include "control/controller.h"
 #include "control/odometry.h"
-#include "sim/scenario.h"
+#include "scenario/scenario.h"
 
 namespace testbed::sim {
 
 // One agent at one tick, as logged.
 struct AgentTick {
   double t = 0;                // [s]
-  std::size_t agent = 0;       // index into Scenario::agents
+  std::size_t agent = 0;       // index into scenario::Scenario::agents
   control::RobotState state;   // true state at t, before integration
   control::RobotState used;    // state the controller used (odometry estimate, if any)
   control::ControlOutput out;  // error, inputs computed at t
@@ -43,18 +43,18 @@ struct AgentStats {
 };
 
 // Control ticks of a run: round(duration × control_rate) + 1 (t = 0 .. duration).
-long control_tick_count(const Scenario& scenario);
+long control_tick_count(const scenario::Scenario& scenario);
 // Of those, the ticks logged (every control_rate / log_rate-th, from t = 0): the rows
 // per agent of samples.csv, the poses per agent behind plot.svg.
-long log_tick_count(const Scenario& scenario);
+long log_tick_count(const scenario::Scenario& scenario);
 // The time of control tick k [s] (as Simulator::time() computes it).
-double tick_time(const Scenario& scenario, long k);
+double tick_time(const scenario::Scenario& scenario, long k);
 // The time of the last logged tick [s].
-double last_log_time(const Scenario& scenario);
+double last_log_time(const scenario::Scenario& scenario);
 
 class Simulator {
  public:
-  explicit Simulator(const Scenario& scenario);
+  explicit Simulator(const scenario::Scenario& scenario);
   ~Simulator();
 
   // Total number of control ticks: round(duration * control_rate) + 1 (t = 0 .. duration).
@@ -72,13 +72,13 @@ class Simulator {
   void run(const std::function<void(const AgentTick&)>& on_log,
            const std::function<void(long, long)>& on_progress = {});
 
-  const Scenario& scenario() const { return sc_; }
+  const scenario::Scenario& scenario() const { return sc_; }
   const std::vector<AgentStats>& stats() const;
   const control::RobotState& true_state(std::size_t agent) const;
 
  private:
   struct Agent;
-  const Scenario& sc_;
+  const scenario::Scenario& sc_;
   std::unique_ptr<control::Trajectory> traj_;
   std::vector<std::size_t> order_;
   std::vector<Agent> agents_;

@@ -333,7 +333,7 @@ TEST(IdentifyPure, SkipsInvalidSamplesAndGaps) {
   s.erase(s.begin() + 2000, s.begin() + 2050);  // a gap of 0.5 s
   IdentifyOptions o;
   o.hold = InputHold::kZeroOrderHold;
-  const Identification id = identify(s, o);
+  const Identification id = identify::identify(s, o);
   ASSERT_TRUE(id.ok()) << id.message();
   EXPECT_NEAR(id.linear.inertia.value, m, 1e-3 * m);  // ∫v by the trapezoid: O((η/m Δt)²)
   EXPECT_NEAR(id.linear.friction.value, eta, 1e-3 * eta);
@@ -342,7 +342,7 @@ TEST(IdentifyPure, SkipsInvalidSamplesAndGaps) {
   EXPECT_EQ(id.samples, 3950);
   o.window = 0;
   EXPECT_THROW(identify(s, o), std::invalid_argument);
-  EXPECT_FALSE(identify({}, IdentifyOptions{}).ok());
+  EXPECT_FALSE(identify::identify({}, IdentifyOptions{}).ok());
 }
 
 // A robot cruising with a jittery input (a controller acting on noisy speeds): the input
@@ -367,7 +367,7 @@ TEST(IdentifyPure, JitterAroundSteadyStateIsTooLittleExcitation) {
   }
   IdentifyOptions o;
   o.hold = InputHold::kZeroOrderHold;
-  const Identification id = identify(s, o);
+  const Identification id = identify::identify(s, o);
   EXPECT_FALSE(id.linear.identified);
   EXPECT_FALSE(id.angular.identified);
   EXPECT_NE(id.message().find("too little excitation to identify m and η"), std::string::npos)

@@ -2,7 +2,7 @@
 # `./testbed fuzz SECONDS`). Every library is compiled with -fsanitize=fuzzer-no-link (top
 # CMakeLists.txt); the targets link libFuzzer's main. Their crashes become regression
 # files in tests/fuzz/regressions/, run under the normal build by
-# tests/protocol/fuzz_regression_test.cpp and tests/sim/fuzz_regression_test.cpp.
+# tests/protocol/fuzz_regression_test.cpp and tests/scenario/fuzz_regression_test.cpp.
 function(testbed_add_fuzzer name lib)
   add_executable(${name} ${name}.cpp)
   target_link_libraries(${name} PRIVATE ${lib})
@@ -12,9 +12,8 @@ function(testbed_add_fuzzer name lib)
 endfunction()
 
 testbed_add_fuzzer(fuzz_protocol_decoder protocol)
-# The parser alone, not all of sim/ (clang 14 lacks some C++20 the rest of it uses).
-testbed_add_fuzzer(fuzz_scenario_parser "control;nlohmann_json::nlohmann_json")
-target_sources(fuzz_scenario_parser PRIVATE ${PROJECT_SOURCE_DIR}/sim/scenario.cpp)
+# The scenario library, not sim/ (clang 14 lacks some C++20 sim/ uses).
+testbed_add_fuzzer(fuzz_scenario_parser scenario)
 
 # Writes the protocol seed corpus (not run by ./testbed fuzz: its output is committed).
 add_executable(make_protocol_corpus make_protocol_corpus.cpp)

@@ -1,5 +1,5 @@
-// libFuzzer target: sim::parse_scenario_text and sim::parse_robot_params over arbitrary
-// text (scenario_checks.h). A sim::ScenarioError is the expected answer to bad input; a
+// libFuzzer target: scenario::parse_scenario_text and scenario::parse_robot_params over arbitrary
+// text (scenario_checks.h). A scenario::ScenarioError is the expected answer to bad input; a
 // finding is anything else: another exception (libFuzzer reports it as a deadly signal),
 // a crash, a failed TESTBED_CHECK or a sanitizer report, also while using a scenario that
 // parsed. Run by `./testbed fuzz`; a crash it saves becomes a file of

@@ -6,7 +6,7 @@
 #include <filesystem>
 #include <fstream>
 
-#include "sim/scenario.h"
+#include "scenario/scenario.h"
 
 namespace testbed::robot {
 namespace {
@@ -21,7 +21,7 @@ json agent1_file() {
 std::string error_of(const json& j) {
   try {
     parse_robot_file(j, "robot.json");
-  } catch (const sim::ScenarioError& e) {
+  } catch (const scenario::ScenarioError& e) {
     return e.what();
   }
   return "";
@@ -86,7 +86,7 @@ TEST(HardwareRobot, ReadsAFile) {
   try {
     read_robot_file(path.string());
     FAIL();
-  } catch (const sim::ScenarioError& e) {
+  } catch (const scenario::ScenarioError& e) {
     EXPECT_NE(std::string(e.what()).find("cannot read"), std::string::npos);
   }
 }

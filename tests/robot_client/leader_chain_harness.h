@@ -20,7 +20,7 @@
 #include "protocol/robot_params.h"
 #include "robot_client/robot_agent.h"
 #include "robot_client/sim_drive.h"
-#include "sim/scenario.h"
+#include "scenario/scenario.h"
 #include "sim/simulator.h"
 
 namespace testbed::robot::test {
@@ -51,8 +51,9 @@ inline nlohmann::json chain_scenario_json(int n, int control_rate, int log_rate,
           {"agents", agents}};
 }
 
-inline sim::Scenario chain_scenario(int n, int control_rate, int log_rate, double duration) {
-  return sim::parse_scenario(chain_scenario_json(n, control_rate, log_rate, duration), "chain");
+inline scenario::Scenario chain_scenario(int n, int control_rate, int log_rate, double duration) {
+  return scenario::parse_scenario(chain_scenario_json(n, control_rate, log_rate, duration),
+                                  "chain");
 }
 
 // Peak |e| over every agent and tick [m], the agent and time of it, and the last tick's
@@ -71,7 +72,7 @@ struct ChainResult {
   }
 };
 
-inline ChainResult run_offline(const sim::Scenario& sc) {
+inline ChainResult run_offline(const scenario::Scenario& sc) {
   sim::Simulator sim(sc);
   ChainResult r;
   const std::function<void(const sim::AgentTick&)> note = [&](const sim::AgentTick& k) {
@@ -97,8 +98,8 @@ struct LiveCadence {
   bool wait = false;
 };
 
-inline protocol::Assign chain_assign(const sim::Scenario& sc, std::size_t i, int report_rate) {
-  const sim::AgentSpec& a = sc.agents[i];
+inline protocol::Assign chain_assign(const scenario::Scenario& sc, std::size_t i, int report_rate) {
+  const scenario::AgentSpec& a = sc.agents[i];
   protocol::Assign m;
   m.experiment = 1;
   m.agent.assign(a.id);
@@ -139,8 +140,8 @@ inline protocol::Reference wire_reference(const control::ReferenceSample& s) {
 
 class LiveChain {
  public:
-  LiveChain(const sim::Scenario& sc, LiveCadence cadence)
-      : sc_(sc), cadence_(cadence), traj_(sim::make_trajectory(sc.reference)) {
+  LiveChain(const scenario::Scenario& sc, LiveCadence cadence)
+      : sc_(sc), cadence_(cadence), traj_(scenario::make_trajectory(sc.reference)) {
     const int report_rate = cadence.report_rate > 0
                                 ? cadence.report_rate
                                 : std::min(sc.control_rate, std::max(sc.log_rate, 50));
@@ -148,7 +149,7 @@ class LiveChain {
     agents_.resize(sc.agents.size());
     for (std::size_t i = 0; i < sc.agents.size(); ++i) {
       Agent& a = agents_[i];
-      const sim::AgentSpec& spec = sc.agents[i];
+      const scenario::AgentSpec& spec = sc.agents[i];
       a.drive = std::make_unique<SimDrive>(SimSetup{spec.params, spec.start, std::nullopt});
       a.agent = std::make_unique<RobotAgent>(
           AgentDefaults{spec.params, sc.control_rate, report_rate}, *a.drive);
@@ -253,7 +254,7 @@ class LiveChain {
       if (a.leader == static_cast<int>(from)) a.queue.push_back(p);
   }
 
-  const sim::Scenario& sc_;
+  const scenario::Scenario& sc_;
   LiveCadence cadence_;
   std::unique_ptr<control::Trajectory> traj_;
   std::vector<std::size_t> order_;

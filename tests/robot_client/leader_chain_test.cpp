@@ -21,7 +21,7 @@ struct Pair {
 };
 
 Pair run(int n, int rate, int log, LiveCadence cadence) {
-  const sim::Scenario sc = chain_scenario(n, rate, log, kDuration);
+  const scenario::Scenario sc = chain_scenario(n, rate, log, kDuration);
   Pair p{run_offline(sc), {}};
   LiveChain live(sc, cadence);
   EXPECT_TRUE(live.ok());

@@ -7,7 +7,7 @@
 #include <climits>
 
 #include "robot_client/robot_agent.h"
-#include "sim/scenario.h"
+#include "scenario/scenario.h"
 #include "tests/robot_client/robot_agent_test_util.h"
 
 namespace testbed::robot::test {
@@ -66,11 +66,11 @@ TEST_F(RobotAgentTest, AssignOutOfBoundsIsRefusedWithItsReason) {
   }
   // The bounds themselves are taken.
   protocol::Assign edge = circle_assign(7);
-  edge.hold_timeout = sim::kMaxHoldTimeout, edge.stop_timeout = sim::kMaxStopTimeout;
-  edge.control_rate = sim::kMaxControlRate, edge.report_rate = sim::kMaxControlRate;
+  edge.hold_timeout = scenario::kMaxHoldTimeout, edge.stop_timeout = scenario::kMaxStopTimeout;
+  edge.control_rate = scenario::kMaxControlRate, edge.report_rate = scenario::kMaxControlRate;
   edge.has_odometry = 1, edge.ticks_per_rev = INT_MAX, edge.fix_every = INT_MAX;
   EXPECT_TRUE(agent.handle(assign_cmd(edge)));
-  EXPECT_EQ(agent.control_rate(), sim::kMaxControlRate);
+  EXPECT_EQ(agent.control_rate(), scenario::kMaxControlRate);
 }
 
 TEST_F(RobotAgentTest, AStartItCannotTakeIsRefusedWithoutAReason) {

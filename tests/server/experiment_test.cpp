@@ -16,12 +16,12 @@ using nlohmann::json;
 const std::string kScenario = std::string(TESTBED_SOURCE_DIR) + "/scenarios/circle_pentagon.json";
 constexpr std::int64_t kS = 1'000'000'000;  // one second [ns]
 
-sim::Scenario circle_pentagon() {
+scenario::Scenario circle_pentagon() {
   std::ifstream in(kScenario);
   EXPECT_TRUE(in) << kScenario;
   std::stringstream text;
   text << in.rdbuf();
-  return sim::parse_scenario(json::parse(text.str()), kScenario);
+  return scenario::parse_scenario(json::parse(text.str()), kScenario);
 }
 
 Experiment make(double time_scale = 1, bool auto_start = false) {

@@ -12,13 +12,13 @@ namespace {
 
 using control::LyCompMode;
 
-sim::Scenario pentagon() {
+scenario::Scenario pentagon() {
   std::ifstream f(std::string(TESTBED_SOURCE_DIR) + "/scenarios/circle_pentagon.json");
-  return sim::parse_scenario(nlohmann::json::parse(f), "circle_pentagon.json");
+  return scenario::parse_scenario(nlohmann::json::parse(f), "circle_pentagon.json");
 }
 
 TEST(ComposedFollower, AFollowerOfTheReferenceKeepsItsOwnLaw) {
-  const sim::Scenario sc = pentagon();
+  const scenario::Scenario sc = pentagon();
   const control::FollowerConfig f = composed_follower(sc, 0);  // a1
   EXPECT_EQ(f.lx_off, 0.5);
   EXPECT_EQ(f.ly_off, 0.8);
@@ -26,7 +26,7 @@ TEST(ComposedFollower, AFollowerOfTheReferenceKeepsItsOwnLaw) {
 }
 
 TEST(ComposedFollower, OffsetsAddAlongTheChainWithEachLinksL) {
-  const sim::Scenario sc = pentagon();
+  const scenario::Scenario sc = pentagon();
   // a3 follows a1 at (0.5, −0.4), a1 the reference at (0.5, 0.8), both with L = 0.05:
   // LX = 0.55 + 0.55 = 1.1, so Lxoff = 1.05; Lyoff = 0.4.
   const control::FollowerConfig f = composed_follower(sc, 2);
@@ -65,7 +65,7 @@ TEST(ComposedFollower, ALongerChainAndItsOwnGainsAndCompensation) {
                          {"leader", "reference"},
                          {"start", {-1, 0, 0}},
                          {"offset", {0.3, 0.5}}}}}};
-  const sim::Scenario sc = sim::parse_scenario(j, "chain.json");
+  const scenario::Scenario sc = scenario::parse_scenario(j, "chain.json");
   const control::FollowerConfig f = composed_follower(sc, 0);
   // LX = (0.1 + 0.1) + (0.05 + 0.2) + (0.05 + 0.3) = 0.8; with c's own L = 0.1: Lxoff 0.7.
   EXPECT_NEAR(f.lx_off, 0.7, 1e-12);

@@ -9,7 +9,7 @@
 #include <sstream>
 #include <string>
 
-#include "sim/scenario.h"
+#include "scenario/scenario.h"
 #include "sim/simulator.h"
 
 namespace testbed::sim {

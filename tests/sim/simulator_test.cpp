@@ -8,7 +8,7 @@
 #include <functional>
 #include <string>
 
-#include "sim/scenario.h"
+#include "scenario/scenario.h"
 
 namespace testbed::sim {
 namespace {

@@ -1,4 +1,4 @@
-#include "control/check.h"
+#include "common/check.h"
 
 #include <cstdio>
 #include <cstdlib>

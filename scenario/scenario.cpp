@@ -1,207 +1,16 @@
-#include "sim/scenario.h"
+#include "scenario/scenario.h"
 
 #include <algorithm>
-#include <cerrno>
-#include <charconv>
-#include <climits>
 #include <cmath>
-#include <cstdio>
-#include <cstring>
-#include <initializer_list>
-#include <numbers>
 #include <set>
-#include <string_view>
 
-#include "control/check.h"
+#include "common/check.h"
+#include "scenario/reader.h"
 
-namespace testbed::sim {
+namespace testbed::scenario {
 namespace {
 
 using nlohmann::json;
-
-constexpr double kMaxDuration = 1e7;  // [s]; keeps tick counts far from overflow
-constexpr int kMaxSubsteps = 1000, kMaxStreamRate = 1000;
-constexpr double kMaxHeading = 360;           // |heading| in a file [degrees]
-constexpr double kMaxTurnRate = 10;           // |ωd| of a circle, c of a lemniscate [rad/s]
-constexpr int kMaxTicksPerRev = 1 << 24;      // a 24-bit encoder, the finest made
-constexpr double kMaxOdometryError = 0.01;    // |zeta|, noise [m per period per wheel]
-constexpr int kSplineSamplesPerSegment = 16;  // where a waypoint spline's speed is checked
-constexpr std::size_t kMaxNameLength = 32;
-constexpr std::size_t kMaxAgents = 256;  // as many as testbed-server takes daemons (max_robots)
-
-std::string num(double v) {
-  char buf[32];
-  return std::string(buf, std::to_chars(buf, buf + sizeof buf, v).ptr);
-}
-
-// 'text', escaped so that a message stays one line.
-std::string in_quotes(const std::string& s) {
-  std::string d = json(s).dump(-1, ' ', false, json::error_handler_t::replace);
-  d.front() = d.back() = '\'';
-  return d;
-}
-
-bool valid_name(const std::string& s) {
-  return !s.empty() && s.size() <= kMaxNameLength && std::all_of(s.begin(), s.end(), [](char c) {
-    return (c >= 'A' && c <= 'Z') || (c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') || c == '_' ||
-           c == '-';
-  });
-}
-
-// "lo..hi unit", the form of every range in a message.
-std::string range(double lo, double hi, std::string_view unit) {
-  return num(lo) + ".." + num(hi) + (unit.empty() ? "" : " ") + std::string(unit);
-}
-
-std::string agent_path(std::size_t i, const char* field) {
-  return "agents[" + std::to_string(i) + "]." + field;
-}
-
-// A JSON value and where it sits in the scenario; every error names that place.
-class Reader {
- public:
-  Reader(const json& j, std::string path, const std::string& source)
-      : j_(j), path_(std::move(path)), source_(source) {}
-
-  const json& value() const { return j_; }
-  [[noreturn]] void fail(const std::string& detail) const {
-    throw ScenarioError(source_, path_, detail);
-  }
-  // A control:: validate() message "field: detail", reported at "<path>.field".
-  [[noreturn]] void fail_field(std::string_view msg) const {
-    const auto colon = msg.find(": ");
-    if (colon == std::string_view::npos) fail(std::string(msg));
-    throw ScenarioError(source_, join(std::string(msg.substr(0, colon))),
-                        std::string(msg.substr(colon + 2)));
-  }
-  template <class F>
-  void validated(F&& validate) const {
-    try {
-      validate();
-    } catch (const std::invalid_argument& e) {
-      fail_field(e.what());
-    }
-  }
-
-  // An object; with `allowed`, every key must be one of them.
-  void expect_object() const {
-    if (!j_.is_object()) fail("expected an object");
-  }
-  void expect_object(std::initializer_list<std::string_view> allowed) const {
-    expect_object();
-    for (const auto& [key, v] : j_.items())
-      if (std::find(allowed.begin(), allowed.end(), key) == allowed.end())
-        child(key).fail("unknown key");
-  }
-  Reader child(const std::string& key) const {
-    return {j_.at(key), join(valid_name(key) ? key : in_quotes(key)), source_};
-  }
-  std::optional<Reader> get(const std::string& key) const {
-    if (!j_.contains(key)) return std::nullopt;
-    return child(key);
-  }
-  Reader at(const std::string& key) const {
-    if (!j_.contains(key)) Reader(j_, join(key), source_).fail("required");
-    return child(key);
-  }
-  Reader operator[](std::size_t i) const {
-    return {j_.at(i), path_ + "[" + std::to_string(i) + "]", source_};
-  }
-
-  double number() const {
-    if (!j_.is_number()) fail("expected a number");
-    const double v = j_.get<double>();
-    if (!std::isfinite(v)) fail("expected a finite number");
-    return v;
-  }
-  double positive() const {
-    const double v = number();
-    if (!(v > 0)) fail("must be > 0 (got " + num(v) + ")");
-    return v;
-  }
-  double non_negative() const {
-    const double v = number();
-    if (!(v >= 0)) fail("must be >= 0 (got " + num(v) + ")");
-    return v;
-  }
-  // A number in [lo, hi] (unit for the message).
-  double number_in(double lo, double hi, std::string_view unit) const {
-    const double v = number();
-    if (!(v >= lo && v <= hi)) fail("must be in " + range(lo, hi, unit) + " (got " + num(v) + ")");
-    return v;
-  }
-  // A number > 0 and <= hi.
-  double positive_up_to(double hi, std::string_view unit) const {
-    const double v = positive();
-    if (v > hi)
-      fail("must be <= " + num(hi) + (unit.empty() ? "" : " ") + std::string(unit) + " (got " +
-           num(v) + ")");
-    return v;
-  }
-  // A heading in degrees within ±kMaxHeading, in radians.
-  double degrees() const {
-    return number_in(-kMaxHeading, kMaxHeading, "degrees") * std::numbers::pi / 180.0;
-  }
-  long long whole() const {
-    if (j_.is_number_unsigned() && j_.get<std::uint64_t>() > LLONG_MAX) fail("number too large");
-    if (j_.is_number_integer()) return j_.get<long long>();
-    const double d = j_.is_number_float() ? j_.get<double>() : 0.5;
-    if (!(std::isfinite(d) && d == std::floor(d) && std::abs(d) < 9e15))
-      fail("expected a whole number");
-    return static_cast<long long>(d);
-  }
-  int whole_in(int lo, int hi) const {
-    const long long v = whole();
-    if (v < lo || v > hi)
-      fail("must be in " + std::to_string(lo) + ".." + std::to_string(hi) + " (got " +
-           std::to_string(v) + ")");
-    return static_cast<int>(v);
-  }
-  std::string string() const {
-    if (!j_.is_string()) fail("expected a string");
-    return j_.get<std::string>();
-  }
-  bool boolean() const {
-    if (!j_.is_boolean()) fail("expected true or false");
-    return j_.get<bool>();
-  }
-  // An array of exactly n numbers, shaped like `shape` ("[x, y]") in messages.
-  std::vector<double> numbers(std::size_t n, const char* shape) const {
-    if (!j_.is_array() || j_.size() != n) fail(std::string("expected ") + shape);
-    std::vector<double> v;
-    for (const auto& e : j_) {
-      if (!e.is_number() || !std::isfinite(e.get<double>())) fail(std::string("expected ") + shape);
-      v.push_back(e.get<double>());
-    }
-    return v;
-  }
-  // Element `name` = v of an array read by numbers(), within [lo, hi].
-  void element_in(const char* name, double v, double lo, double hi, std::string_view unit) const {
-    if (!(v >= lo && v <= hi))
-      fail(std::string(name) + " must be in " + range(lo, hi, unit) + " (got " + num(v) + ")");
-  }
-  // [x, y] within ±kMaxPosition.
-  Eigen::Vector2d position() const {
-    const auto v = numbers(2, "[x, y]");
-    element_in("x", v[0], -kMaxPosition, kMaxPosition, "m");
-    element_in("y", v[1], -kMaxPosition, kMaxPosition, "m");
-    return {v[0], v[1]};
-  }
-  control::Pose2 pose() const {
-    const auto v = numbers(3, "[x, y, heading_deg]");
-    element_in("x", v[0], -kMaxPosition, kMaxPosition, "m");
-    element_in("y", v[1], -kMaxPosition, kMaxPosition, "m");
-    element_in("heading", v[2], -kMaxHeading, kMaxHeading, "degrees");
-    return {v[0], v[1], v[2] * std::numbers::pi / 180.0};
-  }
-
- private:
-  std::string join(const std::string& seg) const { return path_.empty() ? seg : path_ + "." + seg; }
-
-  const json& j_;
-  std::string path_;
-  const std::string& source_;
-};
 
 void parse_timing(const Reader& r, Scenario& s) {
   s.name = r.at("name").string();
@@ -235,7 +44,8 @@ void parse_live(const Reader& r, Scenario& s) {
     s.stop_timeout = v->number_in(kMinTimeout, kMaxStopTimeout, "s");
   if (auto v = r.get("divergence_bound")) {
     s.divergence_bound = v->positive();
-    if (s.divergence_bound > 1000) v->fail("must be <= 1000 m (got " + num(s.divergence_bound) + ")");
+    if (s.divergence_bound > 1000)
+      v->fail("must be <= 1000 m (got " + num(s.divergence_bound) + ")");
   }
   if (s.hold_timeout > s.stop_timeout) {  // one of them is in the file: the defaults agree
     if (auto v = r.get("hold_timeout"))
@@ -251,35 +61,6 @@ void parse_live(const Reader& r, Scenario& s) {
       v->fail("expected 'stop' or 'reference' (got " + in_quotes(p) + ")");
     s.leader_loss = p == "stop" ? LeaderLossPolicy::kStop : LeaderLossPolicy::kReference;
   }
-}
-
-// `base` with the keys present in r overridden, validated.
-control::Gains parse_gains(const Reader& r, control::Gains g) {
-  r.expect_object({"Ke", "Kz", "L"});
-  if (auto v = r.get("Ke")) g.Ke = v->number();
-  if (auto v = r.get("Kz")) g.Kz = v->number();
-  if (auto v = r.get("L")) g.L = v->number();
-  r.validated([&] { g.validate(); });
-  return g;
-}
-
-control::RobotParams parse_robot(const Reader& r) {
-  r.expect_object({"m", "J", "eta", "gamma", "l", "r", "max_torque", "max_speed", "max_accel",
-                   "max_omega", "max_alpha"});
-  control::RobotParams p;
-  p.m = r.at("m").number();
-  p.J = r.at("J").number();
-  p.eta = r.at("eta").number();
-  p.gamma = r.at("gamma").number();
-  p.l = r.at("l").number();
-  p.r = r.at("r").number();
-  if (auto v = r.get("max_torque")) p.max_torque = v->number();
-  if (auto v = r.get("max_speed")) p.max_speed = v->number();
-  if (auto v = r.get("max_accel")) p.max_accel = v->number();
-  if (auto v = r.get("max_omega")) p.max_omega = v->number();
-  if (auto v = r.get("max_alpha")) p.max_alpha = v->number();
-  r.validated([&] { p.validate(); });
-  return p;
 }
 
 void parse_robots(const Reader& r, Scenario& s) {
@@ -393,47 +174,6 @@ control::RobotParams resolve_robot(const Reader& r, const Scenario& s) {
   r.fail("unknown robot " + in_quotes(name) + " (not agent1, agent2 or in robots)");
 }
 
-control::FollowerConfig parse_follower(const Reader& r, const control::Gains& gains) {
-  control::FollowerConfig f;
-  if (auto v = r.get("offset")) {
-    const auto o = v->numbers(2, "[Lxoff, Lyoff]");
-    v->element_in("Lxoff", o[0], 0, kMaxOffset, "m");
-    v->element_in("Lyoff", o[1], -kMaxOffset, kMaxOffset, "m");
-    f.lx_off = o[0];
-    f.ly_off = o[1];
-  }
-  if (auto v = r.get("ly_comp")) {
-    const std::string m = v->string();
-    if (!control::parse_ly_comp_mode(m, f.ly_comp))
-      v->fail("expected 'none', 'exact' or 'smooth' (got " + in_quotes(m) + ")");
-  }
-  if (auto v = r.get("ly_derivatives")) f.ly_derivatives = v->boolean();
-  f.gains = gains;
-  if (auto v = r.get("gains")) f.gains = parse_gains(*v, gains);
-  r.validated([&] { f.validate(); });
-  return f;
-}
-
-OdometrySpec parse_odometry(const Reader& r) {
-  r.expect_object({"ticks_per_rev", "zeta", "noise", "fix_every", "seed"});
-  OdometrySpec o;
-  if (auto v = r.get("ticks_per_rev")) o.encoder.ticks_per_rev = v->whole_in(0, kMaxTicksPerRev);
-  if (auto v = r.get("zeta"))
-    o.encoder.zeta = v->number_in(-kMaxOdometryError, kMaxOdometryError, "m");
-  if (auto v = r.get("noise")) o.encoder.noise = v->number_in(0, kMaxOdometryError, "m");
-  if (auto v = r.get("fix_every")) o.fix_every = v->whole_in(0, INT_MAX);
-  if (auto v = r.get("seed")) {
-    if (v->value().is_number_unsigned())
-      o.encoder.seed = v->value().get<std::uint64_t>();
-    else if (const long long s = v->whole(); s < 0)
-      v->fail("must be >= 0 (got " + std::to_string(s) + ")");
-    else
-      o.encoder.seed = static_cast<std::uint64_t>(s);
-  }
-  r.validated([&] { o.encoder.validate(); });
-  return o;
-}
-
 std::string parse_id(const Reader& r) {
   const std::string id = r.string();
   if (!valid_name(id))
@@ -485,10 +225,6 @@ void parse_agents(const Reader& r, Scenario& s) {
   std::string text = "leader cycle ";
   for (std::size_t i : cycle) text += agents[i].id + " -> ";
   throw ScenarioError(source, agent_path(cycle.front(), "leader"), text + agents[cycle.front()].id);
-}
-
-[[noreturn]] void cannot_read(const std::string& path) {
-  throw ScenarioError(path, "", std::string("cannot read file: ") + std::strerror(errno));
 }
 
 }  // namespace
@@ -560,8 +296,8 @@ Scenario parse_scenario(const json& j, const std::string& source) {
   const Reader r(j, "", source);
   if (!j.is_object()) r.fail("expected a JSON object");
   r.expect_object({"name", "duration", "control_rate", "substeps", "log_rate", "stream_rate",
-                   "hold_timeout", "stop_timeout", "divergence_bound", "leader_loss", "gains", "robots", "reference",
-                   "agents"});
+                   "hold_timeout", "stop_timeout", "divergence_bound", "leader_loss", "gains",
+                   "robots", "reference", "agents"});
   Scenario s;
   parse_timing(r, s);
   parse_live(r, s);
@@ -592,52 +328,8 @@ Scenario parse_scenario_text(const std::string& text, const std::string& source)
   return parse_scenario(j, source);
 }
 
-namespace {
-std::string read_text(const std::string& path) {
-  struct Closer {
-    void operator()(std::FILE* f) const { std::fclose(f); }
-  };
-  errno = 0;
-  std::unique_ptr<std::FILE, Closer> f(std::fopen(path.c_str(), "rb"));
-  if (!f) cannot_read(path);
-  std::string text;
-  char buf[1 << 16];
-  for (std::size_t n; (n = std::fread(buf, 1, sizeof buf, f.get())) > 0;) text.append(buf, n);
-  if (std::ferror(f.get())) cannot_read(path);
-  return text;
-}
-}  // namespace
-
 Scenario load_scenario_file(const std::string& path) {
   return parse_scenario_text(read_text(path), path);
 }
 
-control::RobotParams parse_robot_params(const json& j, const std::string& source) {
-  return parse_robot(Reader(j, "", source));
-}
-
-json robot_params_json(const control::RobotParams& p) {
-  return {{"m", p.m},
-          {"J", p.J},
-          {"eta", p.eta},
-          {"gamma", p.gamma},
-          {"l", p.l},
-          {"r", p.r},
-          {"max_torque", p.max_torque ? json(*p.max_torque) : json()},
-          {"max_speed", p.max_speed},
-          {"max_accel", p.max_accel},
-          {"max_omega", p.max_omega},
-          {"max_alpha", p.max_alpha}};
-}
-
-control::RobotParams load_robot_file(const std::string& path) {
-  json j;
-  try {
-    j = json::parse(read_text(path));
-  } catch (const json::exception& e) {
-    throw ScenarioError(path, "", std::string("invalid JSON: ") + e.what());
-  }
-  return parse_robot_params(j, path);
-}
-
-}  // namespace testbed::sim
+}  // namespace testbed::scenario

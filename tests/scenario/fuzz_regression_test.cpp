@@ -12,11 +12,12 @@
 #include <string>
 #include <vector>
 
-#include "sim/scenario.h"
+#include "scenario/config_json.h"
+#include "scenario/scenario.h"
 #include "tests/fuzz/corpus_files.h"
 #include "tests/fuzz/scenario_checks.h"
 
-namespace testbed::sim {
+namespace testbed::scenario {
 namespace {
 
 namespace fs = std::filesystem;
@@ -70,4 +71,4 @@ TEST(FuzzRegression, WaypointsWhoseSplineIsSingularAreAScenarioError) {
 }
 
 }  // namespace
-}  // namespace testbed::sim
+}  // namespace testbed::scenario

@@ -4,7 +4,6 @@
 
 #include <chrono>
 #include <cmath>
-
 #include <cstdio>
 #include <cstring>
 #include <exception>
@@ -16,10 +15,10 @@
 #include <string>
 
 #include "db/store.h"
+#include "offline/sim_recorder.h"
+#include "scenario/scenario.h"
 #include "sim/output_estimate.h"
 #include "sim/outputs.h"
-#include "sim/scenario.h"
-#include "sim/sim_recorder.h"
 #include "sim/simulator.h"
 #include "sim/svg_plot.h"
 
@@ -89,7 +88,8 @@ std::optional<Options> parse_args(int argc, char** argv, int& exit_code) {
   if (o.scenario.empty()) return exit_code = usage_error("no scenario given"), std::nullopt;
   if (o.out.empty() && o.db.empty())
     return exit_code = usage_error("--out DIR is required (or --db FILE)"), std::nullopt;
-  if (o.out.empty() && o.plot) return exit_code = usage_error("--plot needs --out DIR"), std::nullopt;
+  if (o.out.empty() && o.plot)
+    return exit_code = usage_error("--plot needs --out DIR"), std::nullopt;
   return o;
 }
 
@@ -134,7 +134,7 @@ std::vector<testbed::sim::SpaceNeed> space_needs(const Options& o,
   std::vector<testbed::sim::SpaceNeed> needs;
   auto need = [&needs](const std::string& shown, const std::filesystem::path& at,
                        std::uint64_t bytes) {
-    struct statvfs fs{};
+    struct statvfs fs {};
     if (bytes == 0 || ::statvfs(existing_folder(at).c_str(), &fs) != 0) return;
     needs.push_back({shown, bytes, static_cast<std::uint64_t>(fs.f_fsid),
                      static_cast<std::uint64_t>(fs.f_bavail) * fs.f_frsize});
@@ -171,8 +171,10 @@ std::string first_non_finite(const nlohmann::json& summary) {
 }
 
 int run(const Options& o) {
+  using namespace testbed;
   using namespace testbed::sim;
-  const Scenario sc = load_scenario_file(o.scenario);  // throws ScenarioError
+  const scenario::Scenario sc =
+      scenario::load_scenario_file(o.scenario);  // throws scenario::ScenarioError
   // Before anything is written: how much will be, against --max-output and free space.
   const OutputPlan plan{!o.out.empty(), o.plot, !o.db.empty()};
   const OutputEstimate estimate = estimate_outputs(sc, plan);
@@ -192,13 +194,14 @@ int run(const Options& o) {
     std::filesystem::create_directories(o.out);
     dir = o.out;
   }
-  std::unique_ptr<SimRecorder> recorder;
-  if (!o.db.empty()) recorder = std::make_unique<SimRecorder>(o.db, sc, read_file(o.scenario));
+  std::unique_ptr<testbed::offline::SimRecorder> recorder;
+  if (!o.db.empty())
+    recorder = std::make_unique<offline::SimRecorder>(o.db, sc, read_file(o.scenario));
 
   Simulator sim(sc);
   std::optional<CsvSampleWriter> csv;
   if (dir) csv.emplace((*dir / "samples.csv").string(), sc);
-  std::unique_ptr<testbed::control::Trajectory> ref = make_trajectory(sc.reference);
+  std::unique_ptr<testbed::control::Trajectory> ref = scenario::make_trajectory(sc.reference);
   PlotCollector plot(sc, *ref);
   ProgressBar bar(!o.quiet && isatty(STDERR_FILENO));
   sim.run(
@@ -246,7 +249,7 @@ int main(int argc, char** argv) {
   if (!opts) return code;
   try {
     return run(*opts);
-  } catch (const testbed::sim::ScenarioError& e) {
+  } catch (const testbed::scenario::ScenarioError& e) {
     std::fprintf(stderr, "%s\n", e.what());
     return 2;
   } catch (const testbed::db::DbError& e) {

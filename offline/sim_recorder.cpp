@@ -1,10 +1,11 @@
-#include "sim/sim_recorder.h"
+#include "offline/sim_recorder.h"
 
 #include <chrono>
 
 #include "common/build_info.h"
+#include "scenario/config_json.h"
 
-namespace testbed::sim {
+namespace testbed::offline {
 namespace {
 
 double unix_now() {
@@ -13,7 +14,8 @@ double unix_now() {
 
 }  // namespace
 
-SimRecorder::SimRecorder(const std::string& db_path, const Scenario& sc, const std::string& text)
+SimRecorder::SimRecorder(const std::string& db_path, const scenario::Scenario& sc,
+                         const std::string& text)
     : sc_(sc) {
   db::ExperimentRecord e;
   e.name = sc.name;
@@ -30,26 +32,25 @@ SimRecorder::SimRecorder(const std::string& db_path, const Scenario& sc, const s
   }
   // Offline nothing is real-time: the simulator waits for the writer rather than drop.
   writer_ = std::make_unique<db::Writer>(db_path, db::WriterOptions{.wait_when_full = true});
-  for (const AgentSpec& a : sc.agents) {
+  for (const scenario::AgentSpec& a : sc.agents) {
     db::AgentRecord r;
     r.experiment = id_;
     r.agent = a.id;
     r.plant = "offline";
     r.robot = a.robot;
-    r.params = robot_params_json(a.params).dump();
+    r.params = scenario::to_json(a.params).dump();
     r.leader = a.leader;
     r.lx_off = a.follower.lx_off;
     r.ly_off = a.follower.ly_off;
     r.ly_comp = control::to_string(a.follower.ly_comp);
-    r.gains = nlohmann::json{{"Ke", a.follower.gains.Ke}, {"Kz", a.follower.gains.Kz}, {"L", a.follower.gains.L}}
-                  .dump();
+    r.gains = scenario::to_json(a.follower.gains).dump();
     writer_->push(std::move(r));
   }
 }
 
 SimRecorder::~SimRecorder() = default;
 
-void SimRecorder::add(const AgentTick& k, const control::ReferenceSample& ref) {
+void SimRecorder::add(const sim::AgentTick& k, const control::ReferenceSample& ref) {
   if (k.t != last_ref_t_) {
     last_ref_t_ = k.t;
     ++tick_;
@@ -86,4 +87,4 @@ void SimRecorder::finish(const nlohmann::json& summary) {
   writer_.reset();
 }
 
-}  // namespace testbed::sim
+}  // namespace testbed::offline

@@ -3,9 +3,9 @@
 
 #include <string>
 
-#include "sim/scenario.h"
+#include "scenario/scenario.h"
 
-namespace testbed::sim {
+namespace testbed::scenario {
 namespace {
 
 using nlohmann::json;
@@ -15,7 +15,8 @@ json scenario_with_agents(int count) {
   for (int i = 0; i < count; ++i) {
     std::string id = "r";
     id += std::to_string(i);
-    agents.push_back({{"id", id}, {"robot", "agent1"}, {"leader", "reference"}, {"start", {0, 0, 0}}});
+    agents.push_back(
+        {{"id", id}, {"robot", "agent1"}, {"leader", "reference"}, {"start", {0, 0, 0}}});
   }
   return {{"name", "many"},
           {"duration", 1},
@@ -36,4 +37,4 @@ TEST(ScenarioLimits, AtMost256Agents) {
 }
 
 }  // namespace
-}  // namespace testbed::sim
+}  // namespace testbed::scenario

@@ -1,4 +1,4 @@
-#include "sim/scenario.h"
+#include "scenario/scenario.h"
 
 #include <gtest/gtest.h>
 
@@ -8,7 +8,7 @@
 #include <string>
 #include <vector>
 
-namespace testbed::sim {
+namespace testbed::scenario {
 namespace {
 
 using nlohmann::json;
@@ -720,4 +720,4 @@ TEST(Scenario, CornerTrackingIsPureTracking) {
 }
 
 }  // namespace
-}  // namespace testbed::sim
+}  // namespace testbed::scenario

@@ -10,24 +10,25 @@
 #include "db/writer.h"
 #include "sim/simulator.h"
 
-namespace testbed::sim {
+namespace testbed::offline {
 
 class SimRecorder {
  public:
   // Creates the experiment (kind offline, status running). Throws db::DbError.
-  SimRecorder(const std::string& db_path, const Scenario& scenario, const std::string& scenario_text);
+  SimRecorder(const std::string& db_path, const scenario::Scenario& scenario,
+              const std::string& scenario_text);
   ~SimRecorder();
-  void add(const AgentTick& tick, const control::ReferenceSample& reference);
+  void add(const sim::AgentTick& tick, const control::ReferenceSample& reference);
   // Marks it finished (with the summary as an event) and commits everything.
   void finish(const nlohmann::json& summary);
   std::int64_t id() const { return id_; }
 
  private:
-  const Scenario& sc_;
+  const scenario::Scenario& sc_;
   std::int64_t id_ = 0;
   std::unique_ptr<db::Writer> writer_;
   double last_ref_t_ = -1;
   std::int64_t tick_ = 0;
 };
 
-}  // namespace testbed::sim
+}  // namespace testbed::offline

@@ -16,7 +16,7 @@
 #include "control/robot_params.h"
 #include "control/trajectory.h"
 
-namespace testbed::sim {
+namespace testbed::scenario {
 
 // Bounds of the fields a scenario sets (docs/scenarios.md, "Bounds"), beyond those below.
 // The wire carries rates in 16 bits and a robot's loop runs at a few kHz at most.
@@ -117,18 +117,11 @@ Scenario parse_scenario_text(const std::string& text, const std::string& source)
 // Read and parse a file; `source` in messages is the path as given.
 Scenario load_scenario_file(const std::string& path);
 
-// A robot parameter object {"m", "J", "eta", "gamma", "l", "r", "max_torque"?, "max_speed"?,
-// "max_accel"?, "max_omega"?, "max_alpha"?} (the entries of a scenario's "robots"), from
-// JSON or a file; errors as ScenarioError.
-control::RobotParams parse_robot_params(const nlohmann::json& j, const std::string& source);
-// The same object from parameters (max_torque null when unset), as the store and the API
-// show them.
-nlohmann::json robot_params_json(const control::RobotParams& p);
-control::RobotParams load_robot_file(const std::string& path);
+// Robot parameters, gains, follower and odometry blocks as JSON: scenario/config_json.h.
 
 // Orders agents leaders first; throws ScenarioError (path "agents[i].leader") on an
 // unknown leader or a cycle. Exposed for tests.
 std::vector<std::size_t> topological_order(const std::vector<AgentSpec>& agents,
                                            const std::string& source);
 
-}  // namespace testbed::sim
+}  // namespace testbed::scenario

@@ -11,8 +11,8 @@
 #include <sstream>
 #include <string>
 
+#include "scenario/scenario.h"
 #include "sim/output_estimate.h"
-#include "sim/scenario.h"
 
 namespace {
 
@@ -251,13 +251,14 @@ TEST_F(SimCli, BadMaxOutputIsAUsageError) {
         run_sim(kScenarios + "corner_tracking.json --out " + out.string() + " --max-output " + bad);
     EXPECT_EQ(r.code, 2) << bad;
     EXPECT_EQ(r.err.rfind(std::string("testbed-sim: --max-output: expected a size such as 500M, "
-                                      "10G or 2000000 (got '") + bad + "')\n", 0),
+                                      "10G or 2000000 (got '") +
+                              bad + "')\n",
+                          0),
               0u)
         << r.err;
   }
-  EXPECT_EQ(run_sim(kScenarios + "corner_tracking.json --out " + out.string() + " --max-output")
-                .code,
-            2);
+  EXPECT_EQ(
+      run_sim(kScenarios + "corner_tracking.json --out " + out.string() + " --max-output").code, 2);
   EXPECT_FALSE(fs::exists(out));
 }
 
