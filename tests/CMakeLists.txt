@@ -1,5 +1,5 @@
 # Every tests/<module>/*_test.cpp is one GoogleTest executable.
-# Folder decides the label: control/ and sim/ are `unit`; integration/ is `integration`;
+# Folder decides the label: the library folders and architecture/ are `unit`; integration/ is `integration`;
 # browser/ is `browser`.
 find_package(GTest REQUIRED)
 include(GoogleTest)
@@ -37,6 +37,8 @@ testbed_add_tests(scenario unit scenario)
 testbed_add_tests(sim unit sim)
 testbed_add_tests(identify unit identify)
 testbed_add_tests(tools unit netem_lib)
+# The include checker and the tree against docs/architecture.md (no library: it reads files).
+testbed_add_tests(architecture unit "")
 if(TARGET protocol)
   testbed_add_tests(protocol unit protocol)
 endif()

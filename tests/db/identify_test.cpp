@@ -341,7 +341,7 @@ TEST(IdentifyPure, SkipsInvalidSamplesAndGaps) {
   EXPECT_NEAR(id.angular.friction.value, gamma, 1e-3 * gamma);
   EXPECT_EQ(id.samples, 3950);
   o.window = 0;
-  EXPECT_THROW(identify(s, o), std::invalid_argument);
+  EXPECT_THROW(identify::identify(s, o), std::invalid_argument);
   EXPECT_FALSE(identify::identify({}, IdentifyOptions{}).ok());
 }
 

@@ -20,15 +20,15 @@ const std::string kScenarios = std::string(TESTBED_SOURCE_DIR) + "/scenarios/";
 const OutputPlan kDirOnly{true, false, false};
 const OutputPlan kEverything{true, true, true};
 
-Scenario scenario(const std::string& file, double duration) {
-  nlohmann::json j = load_scenario_file(kScenarios + file).source_json;
+scenario::Scenario scenario(const std::string& file, double duration) {
+  nlohmann::json j = scenario::load_scenario_file(kScenarios + file).source_json;
   j["duration"] = duration;
-  return parse_scenario(j, file);
+  return scenario::parse_scenario(j, file);
 }
 
 TEST(OutputEstimate, RowsAreTheLoggedTicksOfEveryAgent) {
   for (const char* file : {"circle_pentagon.json", "experiment_circle.json"}) {
-    const Scenario sc = scenario(file, 3.0);
+    const scenario::Scenario sc = scenario(file, 3.0);
     long logged = 0;
     Simulator sim(sc);
     sim.run([&](const AgentTick&) { ++logged; });
@@ -44,7 +44,7 @@ TEST(OutputEstimate, SamplesCsvBytesWithinTenPercentOfTheFileWritten) {
   for (const char* file :
        {"circle_pentagon.json", "circle_pentagon_odometry.json", "corner_tracking.json",
         "experiment_circle.json", "experiment_lemniscate.json", "lemniscate_wedge.json"}) {
-    const Scenario sc = load_scenario_file(kScenarios + file);
+    const scenario::Scenario sc = scenario::load_scenario_file(kScenarios + file);
     {
       CsvSampleWriter w(csv.string(), sc);
       Simulator sim(sc);
@@ -59,7 +59,7 @@ TEST(OutputEstimate, SamplesCsvBytesWithinTenPercentOfTheFileWritten) {
 }
 
 TEST(OutputEstimate, OnlyWhatThePlanWrites) {
-  const Scenario sc = scenario("circle_pentagon.json", 10.0);
+  const scenario::Scenario sc = scenario("circle_pentagon.json", 10.0);
   const OutputEstimate store_only = estimate_outputs(sc, {false, false, true});
   EXPECT_EQ(store_only.dir_bytes(), 0u);
   EXPECT_GT(store_only.store_bytes, 0u);
@@ -74,12 +74,12 @@ TEST(OutputEstimate, OnlyWhatThePlanWrites) {
 TEST(OutputEstimate, TheLongestScenarioIsEstimatedWithoutOverflow) {
   // 10^7 s, every tick of 10 kHz (the largest rate) logged, 1 agent: 10^11 rows, ~2.5e13
   // bytes. The circle: a corner's reference over 10^7 s passes the 20 m/s speed bound.
-  nlohmann::json j = load_scenario_file(kScenarios + "circle_pentagon.json").source_json;
+  nlohmann::json j = scenario::load_scenario_file(kScenarios + "circle_pentagon.json").source_json;
   j["agents"] = nlohmann::json::array({j["agents"][0]});
   j["duration"] = 1e7;
   j["control_rate"] = 10000;
   j["log_rate"] = 10000;
-  const OutputEstimate e = estimate_outputs(parse_scenario(j, "long"), kEverything);
+  const OutputEstimate e = estimate_outputs(scenario::parse_scenario(j, "long"), kEverything);
   EXPECT_EQ(e.rows, 100'000'000'001);
   EXPECT_GT(e.csv_bytes, 2e13);
   EXPECT_LT(e.csv_bytes, 3e13);
@@ -87,12 +87,12 @@ TEST(OutputEstimate, TheLongestScenarioIsEstimatedWithoutOverflow) {
 
 TEST(OutputEstimate, TheIssuesRunIsOverTheDefaultLimit) {
   // Issue 12.14: 1 agent, 10^7 s, control 100 Hz, log 50 Hz: 5e8 rows of ~250 bytes.
-  nlohmann::json j = load_scenario_file(kScenarios + "circle_pentagon.json").source_json;
+  nlohmann::json j = scenario::load_scenario_file(kScenarios + "circle_pentagon.json").source_json;
   j["agents"] = nlohmann::json::array({j["agents"][0]});
   j["duration"] = 1e7;
   j["control_rate"] = 100;
   j["log_rate"] = 50;
-  const Scenario sc = parse_scenario(j, "issue");
+  const scenario::Scenario sc = scenario::parse_scenario(j, "issue");
   const OutputEstimate e = estimate_outputs(sc, {true, true, false});
   EXPECT_GT(e.csv_bytes, 110e9);
   EXPECT_LT(e.csv_bytes, 130e9);

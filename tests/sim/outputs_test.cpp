@@ -30,13 +30,13 @@ struct Figures {
   std::size_t poses_held = 0;  // by the collector, at the end
 };
 
-Figures run_and_plot(const Scenario& sc, std::size_t capacity = 0) {
+Figures run_and_plot(const scenario::Scenario& sc, std::size_t capacity = 0) {
   Simulator sim(sc);
-  const auto ref = make_trajectory(sc.reference);
+  const auto ref = scenario::make_trajectory(sc.reference);
   PlotCollector collector(sc, *ref, capacity);
   PlotData all;
   all.title = sc.name;
-  for (const AgentSpec& a : sc.agents) all.agents.push_back({a.id, a.leader, {}});
+  for (const scenario::AgentSpec& a : sc.agents) all.agents.push_back({a.id, a.leader, {}});
   double last_t = -1;
   sim.run([&](const AgentTick& k) {
     collector.add(k);
@@ -70,14 +70,14 @@ TEST(PlotCollector, ThePapersScenariosFiguresAreUnchanged) {
   for (const char* file :
        {"circle_pentagon.json", "circle_pentagon_odometry.json", "corner_tracking.json",
         "experiment_circle.json", "experiment_lemniscate.json", "lemniscate_wedge.json"}) {
-    const Figures f = run_and_plot(load_scenario_file(kScenarios + file));
+    const Figures f = run_and_plot(scenario::load_scenario_file(kScenarios + file));
     EXPECT_EQ(f.collected, f.every_pose) << file;  // byte for byte
   }
 }
 
 TEST(PlotCollector, ALongRunDecimatedDrawsTheSameFrameAndRobots) {
   // 60 s at 100 Hz logged: 6 001 poses a series, decimated to at most 512 (stride 16).
-  const Scenario sc = load_scenario_file(kScenarios + "circle_pentagon.json");
+  const scenario::Scenario sc = scenario::load_scenario_file(kScenarios + "circle_pentagon.json");
   const Figures f = run_and_plot(sc, 512);
   EXPECT_NE(f.collected, f.every_pose);  // the lines have fewer points
   EXPECT_EQ(frame_of(f.collected), frame_of(f.every_pose));
@@ -91,12 +91,12 @@ TEST(PlotCollector, ALongRunDecimatedDrawsTheSameFrameAndRobots) {
 
 TEST(PlotCollector, MemoryDoesNotGrowWithDuration) {
   // 10^6 log ticks of 2 agents fed without simulating them.
-  nlohmann::json j = load_scenario_file(kScenarios + "experiment_circle.json").source_json;
+  nlohmann::json j = scenario::load_scenario_file(kScenarios + "experiment_circle.json").source_json;
   j["duration"] = 10'000.0;
   j["control_rate"] = 100;
   j["log_rate"] = 100;
-  const Scenario sc = parse_scenario(j, "long");
-  const auto ref = make_trajectory(sc.reference);
+  const scenario::Scenario sc = scenario::parse_scenario(j, "long");
+  const auto ref = scenario::make_trajectory(sc.reference);
   PlotCollector collector(sc, *ref);
   AgentTick k;
   for (long i = 0; i < log_tick_count(sc); ++i) {

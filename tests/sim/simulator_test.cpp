@@ -16,11 +16,11 @@ namespace {
 const std::string kScenarios = std::string(TESTBED_SOURCE_DIR) + "/scenarios/";
 
 nlohmann::json load_json(const std::string& file) {
-  return load_scenario_file(kScenarios + file).source_json;
+  return scenario::load_scenario_file(kScenarios + file).source_json;
 }
 
 // Runs until t >= t_stop and returns |e| of every agent at that tick.
-std::vector<double> errors_at(const Scenario& sc, double t_stop) {
+std::vector<double> errors_at(const scenario::Scenario& sc, double t_stop) {
   Simulator sim(sc);
   std::vector<double> err(sc.agents.size(), NAN);
   const std::function<void(const AgentTick&)> grab = [&](const AgentTick& k) {
@@ -32,7 +32,7 @@ std::vector<double> errors_at(const Scenario& sc, double t_stop) {
 }
 
 TEST(Simulator, CirclePentagonConvergesBy30Seconds) {
-  const Scenario sc = load_scenario_file(kScenarios + "circle_pentagon.json");
+  const scenario::Scenario sc = scenario::load_scenario_file(kScenarios + "circle_pentagon.json");
   ASSERT_EQ(sc.agents.size(), 4u);
   const std::vector<double> err = errors_at(sc, 30.0);
   for (std::size_t i = 0; i < err.size(); ++i) EXPECT_LT(err[i], 1e-6) << sc.agents[i].id;
@@ -41,15 +41,15 @@ TEST(Simulator, CirclePentagonConvergesBy30Seconds) {
 TEST(Simulator, EvaluationOrderDoesNotDependOnFileOrder) {
   nlohmann::json j = load_json("circle_pentagon.json");
   j["duration"] = 5.0;
-  const Scenario ordered = parse_scenario(j, "ordered");
+  const scenario::Scenario ordered = scenario::parse_scenario(j, "ordered");
   std::reverse(j["agents"].begin(), j["agents"].end());  // followers listed first
-  const Scenario reversed = parse_scenario(j, "reversed");
+  const scenario::Scenario reversed = scenario::parse_scenario(j, "reversed");
   const auto a = errors_at(ordered, 5.0), b = errors_at(reversed, 5.0);
   for (std::size_t i = 0; i < a.size(); ++i) EXPECT_EQ(a[i], b[a.size() - 1 - i]);
 }
 
 TEST(Simulator, RobotsStartAtRestAtTheirStartPose) {
-  const Scenario sc = load_scenario_file(kScenarios + "circle_pentagon.json");
+  const scenario::Scenario sc = scenario::load_scenario_file(kScenarios + "circle_pentagon.json");
   Simulator sim(sc);
   for (std::size_t i = 0; i < sc.agents.size(); ++i) {
     const auto& s = sim.true_state(i);
@@ -70,7 +70,7 @@ double final_radius(const std::string& ly_comp, double turn) {
   j["reference"]["turn_rate"] = turn;
   j["agents"] = nlohmann::json::array({j["agents"][0]});
   j["agents"][0]["ly_comp"] = ly_comp;
-  const Scenario sc = parse_scenario(j, "parallel");
+  const scenario::Scenario sc = scenario::parse_scenario(j, "parallel");
   Simulator sim(sc);
   while (!sim.done()) sim.step();
   const double R = 0.5 / std::abs(turn);
@@ -100,7 +100,7 @@ TEST(Simulator, ExactCompensationPutsFollowerOnTheParallelCircle) {
 TEST(Simulator, CornerIsTrackedAfterTheTurn) {
   // Pure tracking of a corner the unicycle cannot turn (spec sections 3, 4): after the
   // corner the point L ahead of the robot is back on the path.
-  const Scenario sc = load_scenario_file(kScenarios + "corner_tracking.json");
+  const scenario::Scenario sc = scenario::load_scenario_file(kScenarios + "corner_tracking.json");
   const double tc = sc.reference.t_corner;
   Simulator sim(sc);
   double max_after = 0, max_during = 0;
@@ -126,7 +126,7 @@ double max_z_with_fix_every(int n) {
   j["duration"] = 40.0;
   j["agents"] = nlohmann::json::array({j["agents"][0]});
   j["agents"][0]["odometry"] = {{"ticks_per_rev", 0}, {"zeta", 1e-5}, {"fix_every", n}};
-  const Scenario sc = parse_scenario(j, "odometry");
+  const scenario::Scenario sc = scenario::parse_scenario(j, "odometry");
   Simulator sim(sc);
   while (!sim.done()) sim.step();
   return sim.stats()[0].max_z_2nd_half;
@@ -155,7 +155,7 @@ TEST(Simulator, StatsOfTorqueLimitedRobot) {
                    {"r", 0.101},
                    {"max_torque", 2.0}}}};
   for (auto& a : j["agents"]) a["robot"] = "weak";
-  const Scenario sc = parse_scenario(j, "weak");
+  const scenario::Scenario sc = scenario::parse_scenario(j, "weak");
   Simulator sim(sc);
   while (!sim.done()) sim.step();
   for (const AgentStats& s : sim.stats()) {
