@@ -65,10 +65,17 @@ void hold_until(Drive& drive, std::int64_t deadline, std::int64_t period, Each e
 
 }  // namespace
 
-RobotDaemon::RobotDaemon(asio::io_context& io, DaemonConfig config, std::unique_ptr<Drive> drive)
+RobotDaemon::RobotDaemon(asio::io_context& io, DaemonConfig config, std::unique_ptr<SimDrive> drive)
+    : RobotDaemon(io, std::move(config), nullptr, drive.get()) {
+  drive_ = std::move(drive);
+}
+
+RobotDaemon::RobotDaemon(asio::io_context& io, DaemonConfig config, std::unique_ptr<Drive> drive,
+                         Simulation* simulation)
     : io_(io),
       cfg_(std::move(config)),
       drive_(std::move(drive)),
+      simulation_(simulation),
       auth_(cfg_.key ? std::make_unique<protocol::DatagramAuth>(*cfg_.key, cfg_.replay)
                      : std::make_unique<protocol::DatagramAuth>()),
       socket_(io),
@@ -307,15 +314,18 @@ void RobotDaemon::on_operator(const protocol::Decoded& d) {
 }
 
 void RobotDaemon::publish_drive(const RobotAgent& agent, DriveNote& last) {
-  const bool fault = agent.drive_fault() || agent.law_fault();
-  const char* why = agent.law_fault()     ? agent.law_fault_reason().c_str()
-                    : agent.drive_fault() ? agent.drive_fault_reason().c_str()
-                                          : "";
-  if (fault == last.fault && std::strncmp(why, last.reason.data(), last.reason.size() - 1) == 0) return;
-  last.fault = fault;
+  const bool law = agent.law_fault();
+  const DriveStatus status = agent.drive_status();
+  if (law == last.law && status == last.status) return;  // the words only on a change
+  const std::string why = law                          ? agent.law_fault_reason()
+                          : status != DriveStatus::kOk ? agent.drive_fault_reason()
+                                                       : std::string();
+  last.fault = law || status != DriveStatus::kOk;
+  last.law = law;
+  last.status = status;
   last.faults = agent.drive_faults();
   last.reason.fill(0);
-  std::strncpy(last.reason.data(), why, last.reason.size() - 1);
+  std::strncpy(last.reason.data(), why.c_str(), last.reason.size() - 1);
   drive_note_.store(last);
 }
 
@@ -335,7 +345,7 @@ InputSample RobotDaemon::await_leader(const RobotAgent& agent, std::int64_t dead
 }
 
 void RobotDaemon::control_loop() {
-  RobotAgent agent(cfg_.defaults, *drive_);
+  RobotAgent agent(cfg_.defaults, *drive_, simulation_);
   std::int64_t period = 1'000'000'000 / agent.control_rate();
   std::int64_t next = monotonic_ns();
   const int fd = socket_.native_handle();

@@ -28,6 +28,7 @@
 #include "robot_client/input_filter.h"
 #include "robot_client/lockfree.h"
 #include "robot_client/robot_agent.h"
+#include "robot_client/sim_drive.h"
 
 namespace testbed::robot {
 
@@ -49,6 +50,8 @@ struct DaemonConfig {
 // The drive's fault state, handed from the control thread to the log.
 struct DriveNote {
   bool fault = false;
+  bool law = false;                       // the law's fault, not the drive's
+  DriveStatus status = DriveStatus::kOk;  // the drive's
   std::uint32_t faults = 0;            // fault onsets so far
   std::array<char, 120> reason{};      // NUL-terminated, cut to fit
 };
@@ -71,7 +74,10 @@ struct OperatorEstop {
 
 class RobotDaemon {
  public:
-  RobotDaemon(boost::asio::io_context& io, DaemonConfig config, std::unique_ptr<Drive> drive);
+  // A real robot's drive; or a simulated plant, which is both its Drive and its Simulation.
+  RobotDaemon(boost::asio::io_context& io, DaemonConfig config, std::unique_ptr<Drive> drive,
+              Simulation* simulation = nullptr);
+  RobotDaemon(boost::asio::io_context& io, DaemonConfig config, std::unique_ptr<SimDrive> drive);
   ~RobotDaemon();
   void start();  // begins HELLO and the control loop
   void stop();   // zero torque, joins the control thread, closes the socket
@@ -107,6 +113,7 @@ class RobotDaemon {
   boost::asio::io_context& io_;
   DaemonConfig cfg_;
   std::unique_ptr<Drive> drive_;
+  Simulation* simulation_;                        // the drive's, or none (a real robot)
   std::unique_ptr<protocol::DatagramAuth> auth_;  // seal() from both threads, open() network only
   boost::asio::ip::udp::socket socket_;
   boost::asio::steady_timer timer_;

@@ -1,32 +1,41 @@
 // The robot daemon's one interface to its robot (cf. ros2_control's hardware_interface):
 // the control loop applies wheel torques and reads the wheel encoders through it, the
-// same way for the built-in simulator (SimDrive) and for real hardware.
+// same way for the built-in simulator (SimDrive) and for real hardware. What only a
+// simulated plant can do (be placed at an experiment's start, tell its true pose) is
+// robot_client/simulation.h, not here.
 #pragma once
 
+#include <cstdint>
 #include <optional>
 #include <string>
 
 #include "control/odometry.h"
 #include "control/plant.h"
-#include "scenario/scenario.h"
 
 namespace testbed::robot {
+
+// Whether the drive can be trusted this period, and if not, why. Anything but kOk: the
+// loop applies zero torque.
+enum class DriveStatus : std::uint8_t {
+  kOk,
+  kPortClosed,      // the serial port is closed (or not there yet)
+  kBoardRefused,    // the board's INFO does not match the robot file
+  kBadFrameBurst,   // a burst of bad frames (CRC errors)
+  kSilent,          // no encoder frame for longer than the silence timeout
+  kNoEncoderFrame,  // waiting for the board's first encoder frame
+  kNoInfo,          // waiting for the board's INFO frame
+  kBoardFault,      // the board reports a fault
+  kCommandsLost,    // commands do not reach the board (no COMMAND echo)
+};
 
 struct DriveReading {
   control::WheelDisplacements wheels;  // measured wheel displacements since the last read [m]
   double v = 0;                        // measured linear speed [m/s]
   double omega = 0;                    // measured angular speed [rad/s]
   std::optional<control::Pose2> fix;   // an absolute pose fix (tracker), when one came
-  std::optional<control::Pose2> true_pose;  // simulated plants only
-  bool fault = false;                  // the drive cannot be trusted: the loop applies zero torque
-  std::string fault_reason;
-};
+  DriveStatus status = DriveStatus::kOk;
 
-// Everything a simulated plant needs to start an experiment.
-struct SimSetup {
-  control::RobotParams params;
-  control::Pose2 start;
-  std::optional<scenario::OdometrySpec> odometry;
+  bool fault() const { return status != DriveStatus::kOk; }
 };
 
 class Drive {
@@ -36,9 +45,13 @@ class Drive {
   virtual void apply(const control::WheelTorques& tau) = 0;
   // Read the sensors once per control period; dt is the period in plant time [s].
   virtual DriveReading read(double dt) = 0;
-  // Simulated plants take the experiment's robot and start pose; hardware returns false.
-  virtual bool configure_simulation(const SimSetup& setup) = 0;
-  virtual bool simulated() const = 0;
+  // One control period the loop missed (a stall it resynchronised over): a plant that
+  // runs in the loop's time steps through it under zero torque and reports what its
+  // sensors saw; a real robot moved on by itself, and its drive does nothing.
+  virtual DriveReading coast(double dt) = 0;
+  // The words for a status this drive reported ("" for kOk): built when asked, on a
+  // change, not every faulted period.
+  virtual std::string describe(DriveStatus status) const = 0;
 };
 
 }  // namespace testbed::robot

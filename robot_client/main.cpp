@@ -192,18 +192,19 @@ int main(int argc, char** argv) {
       cfg.defaults = {params, o.control_rate, o.report_rate};
       cfg.verbose = !o.quiet && o.fleet <= 8;
       cfg.key = key;
-      std::unique_ptr<robot::Drive> drive;
       if (serial) {
         cfg.plant = protocol::PlantKind::kHardware;
-        drive = std::make_unique<robot::SerialDrive>(*serial);
+        auto drive = std::make_unique<robot::SerialDrive>(*serial);
         if (cfg.verbose)
           std::fprintf(stderr, "testbed-robot %s: serial drive on %s at %d baud (%s)\n", n.c_str(),
                        serial->path.c_str(), serial->baud,
-                       static_cast<robot::SerialDrive&>(*drive).port_open() ? "open" : "not there yet: retrying");
+                       drive->port_open() ? "open" : "not there yet: retrying");
+        daemons.push_back(std::make_unique<robot::RobotDaemon>(
+            io, cfg, std::unique_ptr<robot::Drive>(std::move(drive))));
       } else {
-        drive = std::make_unique<robot::SimDrive>(robot::SimSetup{params, {}, std::nullopt});
+        auto drive = std::make_unique<robot::SimDrive>(robot::SimSetup{params, {}, std::nullopt});
+        daemons.push_back(std::make_unique<robot::RobotDaemon>(io, cfg, std::move(drive)));
       }
-      daemons.push_back(std::make_unique<robot::RobotDaemon>(io, cfg, std::move(drive)));
     }
   } catch (const std::exception& e) {
     std::fprintf(stderr, "testbed-robot: %s\n", e.what());

@@ -81,9 +81,10 @@ protocol::AckStatus vet_assign(const protocol::Assign& a, bool simulated,
 
 }  // namespace
 
-RobotAgent::RobotAgent(const AgentDefaults& defaults, Drive& drive)
+RobotAgent::RobotAgent(const AgentDefaults& defaults, Drive& drive, Simulation* simulation)
     : defaults_(defaults),
       drive_(drive),
+      simulation_(simulation),
       params_(defaults.params),
       estimate_({}, defaults.params.l),
       rate_(defaults.control_rate),
@@ -98,9 +99,9 @@ bool RobotAgent::handle(const Command& c) {
       if (a.experiment == experiment_ && mode_ != Mode::kIdle) return retarget(a);
       control::FollowerConfig f;
       control::RobotParams p = params_;
-      refusal_ = vet_assign(a, drive_.simulated(), f, p);
+      refusal_ = vet_assign(a, simulation_ != nullptr, f, p);
       if (refusal_ != protocol::AckStatus::kOk) return false;
-      if (a.has_sim && drive_.simulated()) {
+      if (a.has_sim && simulation_) {
         SimSetup setup{p, {a.start_x, a.start_y, a.start_theta}, std::nullopt};
         if (a.has_odometry) {
           scenario::OdometrySpec o;
@@ -108,7 +109,7 @@ bool RobotAgent::handle(const Command& c) {
           o.fix_every = static_cast<int>(a.fix_every);
           setup.odometry = o;
         }
-        drive_.configure_simulation(setup);
+        simulation_->reset(setup);
         estimate_ = control::OdometryEstimator(setup.start, p.l);
       } else {
         // Hardware: the lab places the robot at the scenario's start pose, and odometry
@@ -143,7 +144,7 @@ bool RobotAgent::handle(const Command& c) {
       if (started_ && c.start.experiment == experiment_) return true;  // a resend
       if (mode_ == Mode::kEstopped || c.start.experiment != experiment_ || experiment_ == 0)
         return false;
-      if (c.start.time_scale != 1.0 && !drive_.simulated()) return false;
+      if (c.start.time_scale != 1.0 && !simulation_) return false;
       time_scale_ = c.start.time_scale;
       start_server_ns_ = c.start.start_time_ns;
       start_ns_ = c.start.start_time_ns - offset_ns_;
@@ -202,7 +203,7 @@ bool RobotAgent::resync(std::int64_t now_ns) {
   const long due = static_cast<long>(
       std::ceil(static_cast<double>(now_ns - start_ns_) * 1e-9 * time_scale_ * rate_));
   if (due <= k_) return false;
-  if (drive_.simulated()) coast_ticks_ = due - k_;
+  coast_ticks_ = due - k_;
   k_ = due;
   rejoin_armed_ = true;
   return true;
@@ -299,18 +300,18 @@ control::BodyInputs RobotAgent::controlled_stop(const control::RobotState& s) co
 
 TickOutput RobotAgent::tick(const InputSample& in) {
   const double dt = 1.0 / rate_;
-  if (coast_ticks_ > 0) {  // after a resync: the simulated plant coasts through the gap
-    drive_.apply({});
+  if (coast_ticks_ > 0) {  // after a resync: a simulated plant coasts through the gap
     for (; coast_ticks_ > 0; --coast_ticks_) {
-      const DriveReading c = drive_.read(dt);
+      const DriveReading c = drive_.coast(dt);
       estimate_.update(c.wheels);
       if (c.fix) estimate_.fix(*c.fix);
     }
   }
   const DriveReading r = drive_.read(dt);
-  if (r.fault && !drive_fault_) ++faults_;
-  drive_fault_ = r.fault;
-  if (r.fault && r.fault_reason != fault_reason_) fault_reason_ = r.fault_reason;
+  if (r.fault() && !drive_fault_) ++faults_;
+  drive_fault_ = r.fault();
+  drive_status_ = r.status;
+  if (r.fault()) last_fault_ = r.status;
   estimate_.update(r.wheels);
   if (r.fix) estimate_.fix(*r.fix);
   const control::Pose2& est = estimate_.pose();
@@ -348,7 +349,7 @@ TickOutput RobotAgent::tick(const InputSample& in) {
     if (rejoin_near_since_ >= 0 && time() - rejoin_near_since_ >= kRejoinSettle)
       rejoining_ = false;  // back on its slot
   }
-  if (r.fault || law_fault()) u = {};  // the drive or the law cannot be trusted: zero torque
+  if (r.fault() || law_fault()) u = {};  // the drive or the law cannot be trusted: zero torque
   TickOutput out;
   out.tau = clamp(params_, control::to_torques(params_, u));
   const control::BodyInputs applied = control::to_inputs(params_, out.tau);
@@ -360,7 +361,7 @@ TickOutput RobotAgent::tick(const InputSample& in) {
   if (++since_report_ >= every) {
     since_report_ = 0;
     out.report_due = true;
-    fill_state(out.state, s, r, in);
+    fill_state(out.state, s, in);
     exec_max_us_ = 0;
   }
   ++k_;
@@ -368,15 +369,16 @@ TickOutput RobotAgent::tick(const InputSample& in) {
 }
 
 void RobotAgent::fill_state(protocol::State& st, const control::RobotState& s,
-                            const DriveReading& r, const InputSample& in) const {
+                            const InputSample& in) const {
   st.experiment = experiment_;
   st.t = time();
   st.mode = reported_mode();  // rejoining, fault: reported; the state machine goes on
   st.stop_reason = stop_reason_;
   st.x = s.x, st.y = s.y, st.theta = s.theta;
-  if (r.true_pose) {
+  if (simulation_) {
+    const control::Pose2 p = simulation_->true_pose();
     st.has_true_pose = 1;
-    st.true_x = r.true_pose->x, st.true_y = r.true_pose->y, st.true_theta = r.true_pose->theta;
+    st.true_x = p.x, st.true_y = p.y, st.true_theta = p.theta;
   }
   st.v = s.v, st.omega = s.omega;
   st.v_dot = control::linear_acceleration(params_, s.v, last_out_.u.u1);

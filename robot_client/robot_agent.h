@@ -4,6 +4,7 @@
 // the loop passes the time in, so tests drive it on simulated time.
 #pragma once
 
+#include <concepts>
 #include <cstdint>
 #include <optional>
 #include <string>
@@ -14,6 +15,7 @@
 #include "robot_client/drive.h"
 #include "robot_client/input.h"
 #include "robot_client/link_latency.h"
+#include "robot_client/simulation.h"
 
 namespace testbed::robot {
 
@@ -59,7 +61,12 @@ struct TickOutput {
 
 class RobotAgent {
  public:
-  RobotAgent(const AgentDefaults& defaults, Drive& drive);
+  // `simulation`: the drive's plant is simulated (SimDrive is both); none for hardware.
+  RobotAgent(const AgentDefaults& defaults, Drive& drive, Simulation* simulation = nullptr);
+  template <class SimulatedDrive>
+  requires std::derived_from<SimulatedDrive, Drive> && std::derived_from<SimulatedDrive, Simulation>
+  RobotAgent(const AgentDefaults& defaults, SimulatedDrive& drive)
+      : RobotAgent(defaults, drive, &drive) {}
 
   // Applies a server command (on the control thread, between ticks). An ASSIGN that
   // cannot be taken (bad parameters, a time scale a hardware robot refuses) returns false.
@@ -102,7 +109,9 @@ class RobotAgent {
   // (kLawAccelBound): zero torque and STATE mode `fault` until the next ASSIGN. Why, if so.
   bool law_fault() const { return !law_fault_.empty(); }
   const std::string& law_fault_reason() const { return law_fault_; }
-  const std::string& drive_fault_reason() const { return fault_reason_; }
+  DriveStatus drive_status() const { return drive_status_; }
+  // The words of the last fault the drive reported ("" if none yet), built when asked.
+  std::string drive_fault_reason() const { return drive_.describe(last_fault_); }
   std::uint32_t drive_faults() const { return faults_; }
 
   // Set by the loop.
@@ -125,11 +134,11 @@ class RobotAgent {
   void update_rejoin(protocol::Mode was, bool law_used);
   control::ControlOutput compute(const InputSample& in, const control::RobotState& s);
   control::BodyInputs controlled_stop(const control::RobotState& s) const;
-  void fill_state(protocol::State& st, const control::RobotState& s, const DriveReading& r,
-                  const InputSample& in) const;
+  void fill_state(protocol::State& st, const control::RobotState& s, const InputSample& in) const;
 
   AgentDefaults defaults_;
   Drive& drive_;
+  Simulation* simulation_;  // none: a real robot
   control::RobotParams params_;
   control::FollowerConfig follower_;
   control::OdometryEstimator estimate_;
@@ -158,13 +167,15 @@ class RobotAgent {
   double exec_max_us_ = 0;
   std::int64_t rtt_ns_ = 0, offset_ns_ = 0;
   bool drive_fault_ = false;
+  DriveStatus drive_status_ = DriveStatus::kOk;
+  DriveStatus last_fault_ = DriveStatus::kOk;  // the last status other than kOk
   // Rejoining: the law's inputs pass through control::limit_motion. rejoin_armed_: back
   // from holding, a timeout stop or a resync, and not yet judged near its slot.
   bool rejoining_ = false, rejoin_armed_ = false;
   double rejoin_near_since_ = -1;
-  long coast_ticks_ = 0;  // control periods a simulated plant coasts through at the next tick  // experiment time since which it has been near and unlimited
+  long coast_ticks_ = 0;       // control periods the drive coasts through at the next tick  //
+                               // experiment time since which it has been near and unlimited
   std::uint32_t rejoins_ = 0;  // entries into rejoining so far
-  std::string fault_reason_;
   std::uint32_t faults_ = 0;
   std::string law_fault_;  // empty: none
   protocol::AckStatus refusal_ = protocol::AckStatus::kRefused;

@@ -147,9 +147,8 @@ DriveReading SerialDrive::read(double) {
   pending_ = {};
   r.v = v_;
   r.omega = omega_;
-  r.fault_reason = fault();
-  r.fault = !r.fault_reason.empty();
-  faulted_ = r.fault;
+  r.status = status();
+  faulted_ = r.fault();
   return r;
 }
 
@@ -288,26 +287,45 @@ void SerialDrive::update_velocity() {
   omega_ = (dr - dl) / (2.0 * cfg_.params.l) / span;
 }
 
-std::string SerialDrive::fault() const {
-  if (!port_.is_open()) return "serial port closed (" + port_error_ + ")";
-  if (!mismatch_.empty()) return mismatch_;
-  if (burst_) {
-    char buf[96];
-    std::snprintf(buf, sizeof buf, "burst of bad frames (CRC errors): %d of the last %d",
-                  cfg_.error_burst, cfg_.error_window);
-    return buf;
+DriveStatus SerialDrive::status() const {
+  if (!port_.is_open()) return DriveStatus::kPortClosed;
+  if (!mismatch_.empty()) return DriveStatus::kBoardRefused;
+  if (burst_) return DriveStatus::kBadFrameBurst;
+  if (elapsed_ - last_frame_at_ > cfg_.silence_timeout) return DriveStatus::kSilent;
+  if (!frame_since_open_) return DriveStatus::kNoEncoderFrame;
+  if (!info_) return DriveStatus::kNoInfo;
+  if (board_status_ & kStatusBoardFault) return DriveStatus::kBoardFault;
+  if (lag_run_ >= cfg_.lag_frames) return DriveStatus::kCommandsLost;
+  return DriveStatus::kOk;
+}
+
+std::string SerialDrive::describe(DriveStatus status) const {
+  char buf[96];
+  switch (status) {
+    case DriveStatus::kOk:
+      return {};
+    case DriveStatus::kPortClosed:
+      return "serial port closed (" + port_error_ + ")";
+    case DriveStatus::kBoardRefused:
+      return mismatch_;
+    case DriveStatus::kBadFrameBurst:
+      std::snprintf(buf, sizeof buf, "burst of bad frames (CRC errors): %d of the last %d",
+                    cfg_.error_burst, cfg_.error_window);
+      return buf;
+    case DriveStatus::kSilent:
+      std::snprintf(buf, sizeof buf, "no encoder frame for more than %.0f ms",
+                    cfg_.silence_timeout * 1e3);
+      return buf;
+    case DriveStatus::kNoEncoderFrame:
+      return "waiting for the board's first encoder frame";
+    case DriveStatus::kNoInfo:
+      return "waiting for the board's INFO frame";
+    case DriveStatus::kBoardFault:
+      return "the board reports a fault";
+    case DriveStatus::kCommandsLost:
+      return "commands do not reach the board (no COMMAND echo)";
   }
-  if (elapsed_ - last_frame_at_ > cfg_.silence_timeout) {
-    char buf[96];
-    std::snprintf(buf, sizeof buf, "no encoder frame for more than %.0f ms",
-                  cfg_.silence_timeout * 1e3);
-    return buf;
-  }
-  if (!frame_since_open_) return "waiting for the board's first encoder frame";
-  if (!info_) return "waiting for the board's INFO frame";
-  if (board_status_ & kStatusBoardFault) return "the board reports a fault";
-  if (lag_run_ >= cfg_.lag_frames) return "commands do not reach the board (no COMMAND echo)";
-  return {};
+  return "unknown drive status";
 }
 
 }  // namespace testbed::robot

@@ -74,8 +74,8 @@ class SerialDrive final : public Drive {
   // Drains the port now (frames decoded, displacements kept for the next read) without
   // ending the period. Never blocks.
   void poll();
-  bool configure_simulation(const SimSetup&) override { return false; }
-  bool simulated() const override { return false; }
+  DriveReading coast(double) override { return {}; }  // the board's watchdog stopped the motors
+  std::string describe(DriveStatus status) const override;
 
   const SerialDriveStats& stats() const { return stats_; }
   bool port_open() const { return port_.is_open(); }
@@ -99,7 +99,7 @@ class SerialDrive final : public Drive {
   void note_frame(bool bad);
   void update_velocity();
   void send(const serial::Frame& frame);
-  std::string fault() const;
+  DriveStatus status() const;
   double now() const;  // the clock [s since t0_]
 
   SerialDriveConfig cfg_;

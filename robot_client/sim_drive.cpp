@@ -2,12 +2,11 @@
 
 namespace testbed::robot {
 
-SimDrive::SimDrive(const SimSetup& setup) { configure_simulation(setup); }
+SimDrive::SimDrive(const SimSetup& setup) { reset(setup); }
 
-bool SimDrive::configure_simulation(const SimSetup& setup) {
+void SimDrive::reset(const SimSetup& setup) {
   robot_ = std::make_unique<sim::SimulatedRobot>(setup.params, setup.start, setup.odometry);
   u_ = {};
-  return true;
 }
 
 void SimDrive::apply(const control::WheelTorques& tau) {
@@ -23,8 +22,12 @@ DriveReading SimDrive::read(double dt) {
   }
   r.v = robot_->state().v;
   r.omega = robot_->state().omega;
-  r.true_pose = robot_->pose();
   return r;
+}
+
+DriveReading SimDrive::coast(double dt) {
+  u_ = {};
+  return read(dt);
 }
 
 }  // namespace testbed::robot

@@ -19,8 +19,12 @@ class ScriptedDrive final : public Drive {
     next.wheels = {};
     return r;
   }
-  bool configure_simulation(const SimSetup&) override { return false; }
-  bool simulated() const override { return false; }
+  DriveReading coast(double) override { return {}; }
+  std::string describe(DriveStatus s) const override {
+    return s == DriveStatus::kSilent       ? "no encoder frame for more than 50 ms"
+           : s == DriveStatus::kPortClosed ? "serial port closed"
+                                           : "";
+  }
   DriveReading next;
   control::WheelTorques last;
 };
@@ -94,8 +98,7 @@ TEST_F(HardwareAgent, AFaultIsZeroTorqueWithTheErrorStillReported) {
   EXPECT_FALSE(agent.drive_fault());
   EXPECT_EQ(agent.drive_faults(), 0u);
 
-  drive.next.fault = true;
-  drive.next.fault_reason = "no encoder frame for more than 50 ms";
+  drive.next.status = DriveStatus::kSilent;
   for (int k = 0; k < 30; ++k) {
     const TickOutput out = agent.tick(fresh());
     EXPECT_TRUE(zero(out.tau)) << "tick " << k;
@@ -110,12 +113,12 @@ TEST_F(HardwareAgent, AFaultIsZeroTorqueWithTheErrorStillReported) {
   EXPECT_TRUE(agent.drive_fault());
   EXPECT_EQ(agent.drive_fault_reason(), "no encoder frame for more than 50 ms");
   EXPECT_EQ(agent.drive_faults(), 1u);
-  drive.next.fault_reason = "serial port closed";  // the reason changes: the same episode
+  drive.next.status = DriveStatus::kPortClosed;  // the reason changes: the same episode
   agent.tick(fresh());
   EXPECT_EQ(agent.drive_fault_reason(), "serial port closed");
   EXPECT_EQ(agent.drive_faults(), 1u);
 
-  drive.next.fault = false;
+  drive.next.status = DriveStatus::kOk;
   EXPECT_FALSE(zero(agent.tick(fresh()).tau));
   EXPECT_FALSE(agent.drive_fault());
   for (int k = 0; k < 30; ++k) {
@@ -123,7 +126,7 @@ TEST_F(HardwareAgent, AFaultIsZeroTorqueWithTheErrorStillReported) {
       EXPECT_EQ(out.state.mode, Mode::kRunning) << "back from the fault";
     }
   }
-  drive.next.fault = true;
+  drive.next.status = DriveStatus::kSilent;
   agent.tick(fresh());
   EXPECT_EQ(agent.drive_faults(), 2u);
 }

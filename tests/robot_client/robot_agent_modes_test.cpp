@@ -18,8 +18,8 @@ class HardwareDrive final : public Drive {
  public:
   void apply(const control::WheelTorques& tau) override { last = tau; }
   DriveReading read(double) override { return {}; }
-  bool configure_simulation(const SimSetup&) override { return false; }
-  bool simulated() const override { return false; }
+  DriveReading coast(double) override { return {}; }
+  std::string describe(DriveStatus) const override { return {}; }
   control::WheelTorques last;
 };
 

@@ -82,7 +82,7 @@ struct Started : ::testing::Test {
   void SetUp() override {
     ASSERT_TRUE(wait_until([&] { return board.info_requests() == 1; }));
     deliver(board, drive, {good_info(), next(0, 0)});
-    ASSERT_FALSE(tick(drive).fault);
+    ASSERT_FALSE(tick(drive).fault());
   }
   // The next ENCODER frame, 5 ms after the one before, with the wheels dr, dl counts on.
   EncoderFrame next(std::int32_t dr, std::int32_t dl, std::uint8_t status = kStatusEnabled) {
@@ -105,8 +105,8 @@ TEST(SerialDriveStart, FaultedAndDisabledUntilTheBoardSendsEncoderAndInfo) {
   EXPECT_TRUE(drive.port_open());
   ASSERT_TRUE(wait_until([&] { return board.info_requests() == 1; }));
   DriveReading r = tick(drive);
-  EXPECT_TRUE(r.fault);
-  EXPECT_EQ(r.fault_reason, "waiting for the board's first encoder frame");
+  EXPECT_TRUE(r.fault());
+  EXPECT_EQ(drive.describe(r.status), "waiting for the board's first encoder frame");
   drive.apply({1.0, 1.0});
   ASSERT_TRUE(wait_until([&] { return board.commands().size() == 1; }));
   EXPECT_EQ(board.commands()[0].flags, 0) << "a faulted drive sends disabled commands";
@@ -114,10 +114,10 @@ TEST(SerialDriveStart, FaultedAndDisabledUntilTheBoardSendsEncoderAndInfo) {
 
   deliver(board, drive, {frame(1, 5000, 0, 0)});
   r = tick(drive);
-  EXPECT_EQ(r.fault_reason, "waiting for the board's INFO frame");
+  EXPECT_EQ(drive.describe(r.status), "waiting for the board's INFO frame");
   deliver(board, drive, {good_info()});
   r = tick(drive);
-  EXPECT_FALSE(r.fault) << r.fault_reason;
+  EXPECT_FALSE(r.fault()) << drive.describe(r.status);
   ASSERT_TRUE(drive.board_info());
   EXPECT_EQ(drive.board_info()->ticks_per_rev, 4096u);
   drive.apply({1.0, -2.0});
@@ -135,9 +135,11 @@ TEST(SerialDriveStart, AMissingPortIsRetriedWithBackoff) {
   EXPECT_FALSE(drive.port_open());
   EXPECT_EQ(drive.stats().open_failures, 1u);
   const DriveReading r = tick(drive);
-  EXPECT_TRUE(r.fault);
-  EXPECT_NE(r.fault_reason.find("serial port closed"), std::string::npos) << r.fault_reason;
-  EXPECT_NE(r.fault_reason.find("No such file or directory"), std::string::npos) << r.fault_reason;
+  EXPECT_TRUE(r.fault());
+  EXPECT_NE(drive.describe(r.status).find("serial port closed"), std::string::npos)
+      << drive.describe(r.status);
+  EXPECT_NE(drive.describe(r.status).find("No such file or directory"), std::string::npos)
+      << drive.describe(r.status);
   // Attempts at 0 (constructor), 0.1, 0.3, 0.7, 1.2, 1.7, 2.2, 2.7 and 3.2 s: the wait
   // doubles from 0.1 s up to 0.5 s.
   for (int i = 1; i < 345; ++i) tick(drive);
@@ -175,19 +177,19 @@ TEST(SerialDriveStart, APortThatIsNotATtyIsRefused) {
   std::fclose(std::fopen(file.c_str(), "w"));
   SerialDrive drive(config(file));
   EXPECT_FALSE(drive.port_open());
-  EXPECT_NE(tick(drive).fault_reason.find("not a serial port"), std::string::npos);
+  EXPECT_NE(drive.describe(tick(drive).status).find("not a serial port"), std::string::npos);
 }
 
 // ---- counts, displacements, speeds -----------------------------------------------------
 
 TEST_F(Started, CountsBecomeWheelDisplacements) {
   const DriveReading r = period(40, -12);
-  EXPECT_FALSE(r.fault);
+  EXPECT_FALSE(r.fault());
   EXPECT_NEAR(r.wheels.right, 80 * metres_per_count(), 1e-12);
   EXPECT_NEAR(r.wheels.left, -24 * metres_per_count(), 1e-12);
   const DriveReading quiet = tick(drive);  // no frames: no displacement (and not yet a fault)
   EXPECT_EQ(quiet.wheels.right, 0.0);
-  EXPECT_FALSE(quiet.fault);
+  EXPECT_FALSE(quiet.fault());
 }
 
 TEST_F(Started, SpeedsComeFromCountsOverBoardTime) {
@@ -212,7 +214,7 @@ TEST(SerialDriveCounts, WrapAroundOfCountsAndBoardTime) {
   const auto l1 = static_cast<std::int32_t>(static_cast<std::uint32_t>(l0) - 30u);
   deliver(board, drive, {frame(2, t0 + 10000u, r1, l1)});
   const DriveReading r = tick(drive);
-  EXPECT_FALSE(r.fault) << r.fault_reason;
+  EXPECT_FALSE(r.fault()) << drive.describe(r.status);
   EXPECT_NEAR(r.wheels.right, 30 * metres_per_count(), 1e-12);
   EXPECT_NEAR(r.wheels.left, -30 * metres_per_count(), 1e-12);
   EXPECT_NEAR(r.v, 0.0, 1e-12);
@@ -259,11 +261,12 @@ TEST(SerialDriveInfo, AnInfoThatContradictsTheRobotFileIsAFault) {
     SerialDrive drive(config(board.path()));
     deliver(board, drive, {c.info, frame(1, 5000, 0, 0)});
     const DriveReading r = tick(drive);
-    EXPECT_TRUE(r.fault) << c.words;
-    EXPECT_NE(r.fault_reason.find(c.words), std::string::npos) << r.fault_reason;
+    EXPECT_TRUE(r.fault()) << c.words;
+    EXPECT_NE(drive.describe(r.status).find(c.words), std::string::npos)
+        << drive.describe(r.status);
     // A good INFO (a corrected board) clears it.
     deliver(board, drive, {good_info(), frame(2, 10000, 0, 0)});
-    EXPECT_FALSE(tick(drive).fault);
+    EXPECT_FALSE(tick(drive).fault());
   }
 }
 
@@ -273,7 +276,7 @@ TEST(SerialDriveInfo, AnUnreportedScaleIsNotChecked) {
   InfoFrame i = good_info();
   i.torque_per_count = 0;
   deliver(board, drive, {i, frame(1, 5000, 0, 0)});
-  EXPECT_FALSE(tick(drive).fault);
+  EXPECT_FALSE(tick(drive).fault());
 }
 
 TEST(SerialDriveInfo, InfoRequestIsResentUntilAnswered) {
@@ -287,9 +290,9 @@ TEST(SerialDriveInfo, InfoRequestIsResentUntilAnswered) {
 
 TEST_F(Started, TheBoardsFaultBitIsAFault) {
   const DriveReading r = period(0, 0, kStatusBoardFault);
-  EXPECT_TRUE(r.fault);
-  EXPECT_EQ(r.fault_reason, "the board reports a fault");
-  EXPECT_FALSE(period().fault);
+  EXPECT_TRUE(r.fault());
+  EXPECT_EQ(drive.describe(r.status), "the board reports a fault");
+  EXPECT_FALSE(period().fault());
 }
 
 TEST_F(Started, CommandsTheBoardDoesNotEchoAreAFault) {
@@ -304,32 +307,32 @@ TEST_F(Started, CommandsTheBoardDoesNotEchoAreAFault) {
     drive.apply({1, 1});
     deliver(board, drive, {frame_stuck(), frame_stuck()});
     const DriveReading r = tick(drive);
-    if (r.fault) {
+    if (r.fault()) {
       faulted_at = k;
-      EXPECT_EQ(r.fault_reason, "commands do not reach the board (no COMMAND echo)");
+      EXPECT_EQ(drive.describe(r.status), "commands do not reach the board (no COMMAND echo)");
     }
   }
   // Lag > 10 commands from the 11th period on, on 4 consecutive frames: the 12th period.
   EXPECT_EQ(faulted_at, 11);
-  EXPECT_FALSE(period().fault) << "the echo caught up";
+  EXPECT_FALSE(period().fault()) << "the echo caught up";
 }
 
 // ---- faults: silence, bursts, hang-up --------------------------------------------------
 
 TEST_F(Started, SilenceOfMoreThan50msIsAFaultAndTheNextFrameEndsIt) {
   period(5, 5);                                                                    // 10 ms
-  for (int k = 1; k <= 3; ++k) EXPECT_FALSE(tick(drive).fault) << "period " << k;  // 40 ms
+  for (int k = 1; k <= 3; ++k) EXPECT_FALSE(tick(drive).fault()) << "period " << k;  // 40 ms
   tick(drive);                                                                     // 50 ms
   const DriveReading r = tick(drive);                                              // 60 ms
-  EXPECT_TRUE(r.fault);
-  EXPECT_EQ(r.fault_reason, "no encoder frame for more than 50 ms");
+  EXPECT_TRUE(r.fault());
+  EXPECT_EQ(drive.describe(r.status), "no encoder frame for more than 50 ms");
   drive.apply({2, 2});
   ASSERT_TRUE(wait_until([&] { return board.commands().size() >= 1; }));
   EXPECT_EQ(board.commands().back().flags, 0) << "commands are disabled during the fault";
   EXPECT_EQ(board.commands().back().right, 0);
   // The wheels turned meanwhile: cumulative counts give the whole displacement back.
   const DriveReading back = period(50, 50);
-  EXPECT_FALSE(back.fault) << back.fault_reason;
+  EXPECT_FALSE(back.fault()) << drive.describe(back.status);
   EXPECT_NEAR(back.wheels.right, 100 * metres_per_count(), 1e-12);
   drive.apply({2, 2});
   ASSERT_TRUE(wait_until([&] { return board.commands().back().flags == kFlagEnable; }));
@@ -345,7 +348,7 @@ TEST_F(Started, IsolatedBadFramesAndGarbageAreDroppedWithoutAFault) {
       ASSERT_TRUE(wait_until([&] { return drive.poll(), drive.stats().bad_frames == bad + 1; }));
     }
     const DriveReading r = tick(drive);
-    EXPECT_FALSE(r.fault) << "period " << k << ": " << r.fault_reason;
+    EXPECT_FALSE(r.fault()) << "period " << k << ": " << drive.describe(r.status);
   }
   EXPECT_EQ(drive.stats().bad_frames, 7u + 4u);  // 7 bad CRCs, 4 pieces of noise
 }
@@ -354,18 +357,18 @@ TEST_F(Started, ABurstOfBadFramesIsAFaultUntilTenGoodFrames) {
   std::vector<Frame> bad;
   for (int k = 0; k < 4; ++k) bad.push_back(next(1, 1));
   deliver(board, drive, bad, 0x0F0F);
-  EXPECT_FALSE(tick(drive).fault) << "4 bad of 10: not yet";
+  EXPECT_FALSE(tick(drive).fault()) << "4 bad of 10: not yet";
   deliver(board, drive, {next(1, 1)}, 0x0F0F);
   DriveReading r = tick(drive);
-  EXPECT_TRUE(r.fault);
-  EXPECT_EQ(r.fault_reason, "burst of bad frames (CRC errors): 5 of the last 10");
+  EXPECT_TRUE(r.fault());
+  EXPECT_EQ(drive.describe(r.status), "burst of bad frames (CRC errors): 5 of the last 10");
   for (int k = 0; k < 9; ++k) {
     deliver(board, drive, {next(1, 1)});
-    EXPECT_TRUE(tick(drive).fault) << "good frame " << k + 1;
+    EXPECT_TRUE(tick(drive).fault()) << "good frame " << k + 1;
   }
   deliver(board, drive, {next(1, 1)});
   r = tick(drive);
-  EXPECT_FALSE(r.fault) << r.fault_reason;
+  EXPECT_FALSE(r.fault()) << drive.describe(r.status);
   EXPECT_NEAR(r.wheels.right, metres_per_count(), 1e-12);
 }
 
@@ -376,16 +379,17 @@ TEST(SerialDriveHangUp, AHungUpPortIsAFaultAndIsReopenedWhenItComesBack) {
   ASSERT_EQ(::symlink(board->path().c_str(), link.c_str()), 0);
   SerialDrive drive(config(link));
   deliver(*board, drive, {good_info(), frame(1, 5000, 100, 100)});
-  ASSERT_FALSE(tick(drive).fault);
+  ASSERT_FALSE(tick(drive).fault());
 
   board->hang_up();  // unplugged: the pty is gone, and so is the device
   ::unlink(link.c_str());
   DriveReading r = tick(drive);
-  EXPECT_TRUE(r.fault);
-  EXPECT_NE(r.fault_reason.find("serial port closed"), std::string::npos) << r.fault_reason;
+  EXPECT_TRUE(r.fault());
+  EXPECT_NE(drive.describe(r.status).find("serial port closed"), std::string::npos)
+      << drive.describe(r.status);
   EXPECT_FALSE(drive.port_open());
   EXPECT_EQ(drive.stats().closes, 1u);
-  for (int i = 0; i < 30; ++i) EXPECT_TRUE(tick(drive).fault);  // retries fail meanwhile
+  for (int i = 0; i < 30; ++i) EXPECT_TRUE(tick(drive).fault());  // retries fail meanwhile
   EXPECT_GT(drive.stats().open_failures, 0u);
 
   board = std::make_unique<FakeBoard>();  // plugged in again
@@ -399,7 +403,7 @@ TEST(SerialDriveHangUp, AHungUpPortIsAFaultAndIsReopenedWhenItComesBack) {
   // The same board (same boot id) counted on while unplugged: nothing is lost.
   deliver(*board, drive, {good_info(), frame(2, 900000, 180, 140)});
   r = tick(drive);
-  EXPECT_FALSE(r.fault) << r.fault_reason;
+  EXPECT_FALSE(r.fault()) << drive.describe(r.status);
   EXPECT_NEAR(r.wheels.right, 80 * metres_per_count(), 1e-12);
   EXPECT_NEAR(r.wheels.left, 40 * metres_per_count(), 1e-12);
 }
@@ -413,7 +417,8 @@ TEST_F(Started, ASilentPortIsClosedAndReopenedAfterOneSecond) {
   EXPECT_EQ(drive.stats().opens, opens + 1);
   EXPECT_TRUE(drive.port_open());
   const DriveReading r = tick(drive);
-  EXPECT_EQ(r.fault_reason, "no encoder frame for more than 50 ms") << "the reason stays the same";
+  EXPECT_EQ(drive.describe(r.status), "no encoder frame for more than 50 ms")
+      << "the reason stays the same";
   ASSERT_TRUE(wait_until([&] { return board.info_requests() == 2; }));
 }
 
