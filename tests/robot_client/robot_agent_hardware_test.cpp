@@ -19,7 +19,7 @@ class ScriptedDrive final : public Drive {
     next.wheels = {};
     return r;
   }
-  DriveReading coast(double) override { return {}; }
+  DriveReading coast(double) override { return ++coasts, DriveReading{}; }
   std::string describe(DriveStatus s) const override {
     return s == DriveStatus::kSilent       ? "no encoder frame for more than 50 ms"
            : s == DriveStatus::kPortClosed ? "serial port closed"
@@ -27,6 +27,7 @@ class ScriptedDrive final : public Drive {
   }
   DriveReading next;
   control::WheelTorques last;
+  int coasts = 0;
 };
 
 struct HardwareAgent : ::testing::Test {
@@ -51,6 +52,19 @@ struct HardwareAgent : ::testing::Test {
     }
   }
 };
+
+TEST_F(HardwareAgent, AfterAStallTheEncodersTellWhereItWent) {
+  ASSERT_TRUE(agent.handle(assign_cmd(circle_assign())));
+  ASSERT_TRUE(agent.handle(start_cmd(kExperiment)));
+  const protocol::State before = report();
+  ASSERT_TRUE(agent.resync(agent.tick_deadline_ns() + 1'000'000'000));  // a 1 s stall
+  drive.next.wheels = {0.05, 0.05};  // where it rolled meanwhile, in the next read
+  const protocol::State after = report();
+  EXPECT_GE(drive.coasts, kRate - 1) << "the periods it missed";
+  EXPECT_NEAR(std::hypot(after.x - before.x, after.y - before.y), 0.05, 1e-9)
+      << "coasting a real drive moves nothing";
+  EXPECT_EQ(after.has_true_pose, 0);
+}
 
 TEST_F(HardwareAgent, OdometryStartsAtTheAssignedStartPose) {
   ASSERT_TRUE(agent.handle(assign_cmd(circle_assign())));  // from (0.3, −1.5, 0)
