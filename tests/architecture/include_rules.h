@@ -67,9 +67,12 @@ inline IncludeRules parse_rules(const std::string& markdown) {
     FolderRule& f = r.folders[w[0].substr(0, w[0].size() - 1)];
     bool external = false;
     for (std::size_t i = 1; i < w.size(); ++i) {
-      if (w[i] == "*") f.any = true;
-      else if (w[i] == "|") external = true;
-      else (external ? f.groups : f.folders).insert(w[i]);
+      if (w[i] == "*")
+        f.any = true;
+      else if (w[i] == "|")
+        external = true;
+      else
+        (external ? f.groups : f.folders).insert(w[i]);
     }
   }
   if (!found) throw std::invalid_argument("no ```include-rules block");

@@ -29,8 +29,9 @@ tests: *
 class Tree : public ::testing::Test {
  protected:
   void SetUp() override {
-    root_ = fs::temp_directory_path() / ("include_rules_" + std::to_string(::getpid()) + "_" +
-                                         ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    root_ = fs::temp_directory_path() /
+            ("include_rules_" + std::to_string(::getpid()) + "_" +
+             ::testing::UnitTest::GetInstance()->current_test_info()->name());
     fs::remove_all(root_);
     write("control/plant.h", "#pragma once\n#include <Eigen/Core>\n#include <vector>\n");
     write("control/plant.cpp", "#include \"control/plant.h\"\n");
@@ -51,7 +52,8 @@ class Tree : public ::testing::Test {
 TEST_F(Tree, AllowedIncludesPass) { EXPECT_EQ(check(), std::vector<std::string>{}); }
 
 TEST_F(Tree, ControlIncludingSimIsReported) {
-  write("control/controller.cpp", "#include \"control/plant.h\"\n  #  include \"sim/simulator.h\"\n");
+  write("control/controller.cpp",
+        "#include \"control/plant.h\"\n  #  include \"sim/simulator.h\"\n");
   EXPECT_EQ(check(), std::vector<std::string>{
                          "control/controller.cpp:2: \"sim/simulator.h\": sim/ is not allowed"});
 }

@@ -270,7 +270,8 @@ TEST_F(SimCli, TheEstimateIsCloseToWhatIsWritten) {
       run_sim(sc + " --out " + out.string() + " --plot --db " + db.string() + " --quiet", 120);
   ASSERT_EQ(r.code, 0) << r.err;
   using namespace testbed::sim;
-  const OutputEstimate e = estimate_outputs(testbed::scenario::load_scenario_file(sc), {true, true, true});
+  const OutputEstimate e =
+      estimate_outputs(testbed::scenario::load_scenario_file(sc), {true, true, true});
   const double csv = static_cast<double>(fs::file_size(out / "samples.csv"));
   EXPECT_NEAR(static_cast<double>(e.csv_bytes) / csv, 1.0, 0.10) << csv;
   EXPECT_LE(fs::file_size(out / "plot.svg"), e.plot_bytes);

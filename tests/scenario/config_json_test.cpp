@@ -28,7 +28,7 @@ TEST(ConfigJson, RobotParamsRoundTrip) {
   EXPECT_EQ(j.at("max_torque"), 2.5);
   const control::RobotParams back = parse_robot_params(j, "p.json");
   EXPECT_EQ(to_json(back), j);
-  EXPECT_EQ(json(p), j);                          // adl_serializer: the same pair
+  EXPECT_EQ(json(p), j);  // adl_serializer: the same pair
   EXPECT_EQ(to_json(j.get<control::RobotParams>()), j);
 }
 
@@ -76,7 +76,10 @@ TEST(ConfigJson, FollowerRoundTrip) {
   EXPECT_EQ(j.at("offset"), json::array({0.5, -0.8}));
   const control::FollowerConfig back = parse_follower(j, "f");
   EXPECT_EQ(to_json(back), j);
-  EXPECT_EQ(error_of([] { parse_follower(json{{"leader", "a1"}}, "f"); }), "f: leader: unknown key");
+  EXPECT_EQ(error_of([] {
+              parse_follower(json{{"leader", "a1"}}, "f");
+            }),
+            "f: leader: unknown key");
 }
 
 TEST(ConfigJson, OdometryRoundTrip) {
@@ -89,7 +92,9 @@ TEST(ConfigJson, OdometryRoundTrip) {
   EXPECT_EQ(back.encoder.seed, 7u);
   EXPECT_EQ(back.fix_every, 100);
   EXPECT_EQ(to_json(back), j);
-  EXPECT_EQ(error_of([] { parse_odometry(json{{"fix_every", -1}}, "o"); }),
+  EXPECT_EQ(error_of([] {
+              parse_odometry(json{{"fix_every", -1}}, "o");
+            }),
             "o: fix_every: must be in 0..2147483647 (got -1)");
 }
 

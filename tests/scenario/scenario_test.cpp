@@ -1,4 +1,6 @@
 // What a valid scenario parses to: defaults, units, the leader order, the shipped files.
+#include "scenario/scenario.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -7,7 +9,6 @@
 #include <string>
 #include <vector>
 
-#include "scenario/scenario.h"
 #include "tests/scenario/scenario_test_util.h"
 
 namespace testbed::scenario {

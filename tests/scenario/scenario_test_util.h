@@ -29,6 +29,11 @@ inline const char* const kBase = R"({
   ]
 })";
 
+// References that replace the base's circle.
+inline const char* const kLemniscate = R"({"type": "lemniscate", "a": 10, "c": 0.1})";
+inline const char* const kCorner = R"({"type": "corner", "in_heading": 0, "out_heading": 90,
+                                        "t_corner": 4})";
+
 inline json base() { return json::parse(kBase); }
 
 // One change to the base document: set the value at a JSON pointer, or remove it.

@@ -16,9 +16,6 @@ namespace {
 using nlohmann::json;
 using namespace testbed::scenario::test;
 
-const char* const kLemniscate = R"({"type": "lemniscate", "a": 10, "c": 0.1})";
-const char* const kCorner = R"({"type": "corner", "in_heading": 0, "out_heading": 90,
-                                 "t_corner": 4})";
 
 struct ErrorCase {
   std::vector<Edit> edits;

@@ -91,7 +91,8 @@ TEST(PlotCollector, ALongRunDecimatedDrawsTheSameFrameAndRobots) {
 
 TEST(PlotCollector, MemoryDoesNotGrowWithDuration) {
   // 10^6 log ticks of 2 agents fed without simulating them.
-  nlohmann::json j = scenario::load_scenario_file(kScenarios + "experiment_circle.json").source_json;
+  nlohmann::json j =
+      scenario::load_scenario_file(kScenarios + "experiment_circle.json").source_json;
   j["duration"] = 10'000.0;
   j["control_rate"] = 100;
   j["log_rate"] = 100;
