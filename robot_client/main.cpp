@@ -1,8 +1,8 @@
 // testbed-robot: the robot daemon. Runs the controller at a fixed rate against its
 // plant (the built-in simulator, or hardware) and reports its state to the server.
+#include <algorithm>
 #include <boost/asio/io_context.hpp>
 #include <boost/asio/ip/udp.hpp>
-#include <algorithm>
 #include <boost/asio/signal_set.hpp>
 #include <charconv>
 #include <cstdio>
@@ -15,7 +15,7 @@
 #include "robot_client/hardware_robot.h"
 #include "robot_client/serial_drive.h"
 #include "robot_client/sim_drive.h"
-#include "sim/scenario.h"
+#include "scenario/scenario.h"
 
 namespace {
 
@@ -168,7 +168,7 @@ int main(int argc, char** argv) {
     if (*e.what()) std::fprintf(stderr, "testbed-robot: %s\n", e.what());
     std::fputs(kUsage, *e.what() ? stderr : stdout);
     return *e.what() ? 2 : 0;
-  } catch (const sim::ScenarioError& e) {
+  } catch (const scenario::ScenarioError& e) {
     std::fprintf(stderr, "testbed-robot: %s\n", e.what());
     return 2;
   } catch (const protocol::KeyFileError& e) {
@@ -192,18 +192,19 @@ int main(int argc, char** argv) {
       cfg.defaults = {params, o.control_rate, o.report_rate};
       cfg.verbose = !o.quiet && o.fleet <= 8;
       cfg.key = key;
-      std::unique_ptr<robot::Drive> drive;
       if (serial) {
         cfg.plant = protocol::PlantKind::kHardware;
-        drive = std::make_unique<robot::SerialDrive>(*serial);
+        auto drive = std::make_unique<robot::SerialDrive>(*serial);
         if (cfg.verbose)
           std::fprintf(stderr, "testbed-robot %s: serial drive on %s at %d baud (%s)\n", n.c_str(),
                        serial->path.c_str(), serial->baud,
-                       static_cast<robot::SerialDrive&>(*drive).port_open() ? "open" : "not there yet: retrying");
+                       drive->port_open() ? "open" : "not there yet: retrying");
+        daemons.push_back(std::make_unique<robot::RobotDaemon>(
+            io, cfg, std::unique_ptr<robot::Drive>(std::move(drive))));
       } else {
-        drive = std::make_unique<robot::SimDrive>(robot::SimSetup{params, {}, std::nullopt});
+        auto drive = std::make_unique<robot::SimDrive>(robot::SimSetup{params, {}, std::nullopt});
+        daemons.push_back(std::make_unique<robot::RobotDaemon>(io, cfg, std::move(drive)));
       }
-      daemons.push_back(std::make_unique<robot::RobotDaemon>(io, cfg, std::move(drive)));
     }
   } catch (const std::exception& e) {
     std::fprintf(stderr, "testbed-robot: %s\n", e.what());

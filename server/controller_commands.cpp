@@ -55,7 +55,7 @@ CommandResult ExperimentController::can_create() const {
   return {CommandStatus::kOk, {}};
 }
 
-CommandResult ExperimentController::add_experiment(std::int64_t now, int id, sim::Scenario sc,
+CommandResult ExperimentController::add_experiment(std::int64_t now, int id, scenario::Scenario sc,
                                                    bool auto_start) {
   auto e = std::make_unique<Experiment>(id, std::move(sc), cfg_.time_scale, auto_start,
                                         cfg_.wall_clock());

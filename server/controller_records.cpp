@@ -3,13 +3,14 @@
 #include <nlohmann/json.hpp>
 
 #include "common/build_info.h"
+#include "scenario/config_json.h"
 #include "server/experiment_controller.h"
 
 namespace testbed::server {
 
 using nlohmann::json;
 
-db::ExperimentRecord catalog_record(const sim::Scenario& sc, const std::string& text,
+db::ExperimentRecord catalog_record(const scenario::Scenario& sc, const std::string& text,
                                     double time_scale, double created_unix) {
   db::ExperimentRecord rec;
   rec.name = sc.name;
@@ -48,7 +49,7 @@ json ExperimentController::store_json() const {
 void ExperimentController::record_agents(const Experiment& e) {
   const auto& specs = e.scenario().agents;
   for (std::size_t i = 0; i < specs.size(); ++i) {
-    const sim::AgentSpec& a = specs[i];
+    const scenario::AgentSpec& a = specs[i];
     const RobotLink* l = registry_.by_id(e.agents()[i].robot_id());
     const bool hardware = l && l->plant == protocol::PlantKind::kHardware;
     const control::RobotParams& p = hardware ? l->params : a.params;
@@ -58,14 +59,12 @@ void ExperimentController::record_agents(const Experiment& e) {
     r.daemon = l ? l->name : "";
     r.plant = hardware ? "hardware" : "sim";
     r.robot = hardware ? l->name : a.robot;
-    r.params = sim::robot_params_json(p).dump();
+    r.params = scenario::to_json(p).dump();
     r.leader = a.leader;
     r.lx_off = a.follower.lx_off;
     r.ly_off = a.follower.ly_off;
     r.ly_comp = control::to_string(a.follower.ly_comp);
-    r.gains =
-        json{{"Ke", a.follower.gains.Ke}, {"Kz", a.follower.gains.Kz}, {"L", a.follower.gains.L}}
-            .dump();
+    r.gains = scenario::to_json(a.follower.gains).dump();
     record(std::move(r));
   }
 }

@@ -10,7 +10,7 @@
 
 #include "control/trajectory.h"
 #include "server/divergence.h"
-#include "sim/scenario.h"
+#include "scenario/scenario.h"
 
 namespace testbed::server {
 
@@ -87,11 +87,11 @@ class Experiment {
  public:
   // `*_unix`: the wall-clock time of the change [s since 1970] (created, started, ended in
   // to_json); the core passes its own wall clock in.
-  Experiment(int id, sim::Scenario scenario, double time_scale, bool auto_start,
+  Experiment(int id, scenario::Scenario scenario, double time_scale, bool auto_start,
              double created_unix = unix_now());
 
   int id() const { return id_; }
-  const sim::Scenario& scenario() const { return sc_; }
+  const scenario::Scenario& scenario() const { return sc_; }
   const control::Trajectory& reference() const { return *traj_; }
   ExperimentStatus status() const { return status_; }
   const std::string& stop_reason() const { return stop_reason_; }
@@ -133,7 +133,7 @@ class Experiment {
 
  private:
   int id_;
-  sim::Scenario sc_;
+  scenario::Scenario sc_;
   std::unique_ptr<control::Trajectory> traj_;
   double time_scale_;
   bool auto_start_;

@@ -276,8 +276,8 @@ void ExperimentController::tick(std::int64_t now) {
 // ---------------------------------------------------------------- assignment
 
 protocol::Assign ExperimentController::make_assign(const Experiment& e, std::size_t i) const {
-  const sim::AgentSpec& a = e.scenario().agents[i];
-  const sim::Scenario& sc = e.scenario();
+  const scenario::AgentSpec& a = e.scenario().agents[i];
+  const scenario::Scenario& sc = e.scenario();
   const ExperimentAgent& ea = e.agents()[i];
   protocol::Assign m;
   m.experiment = static_cast<std::uint32_t>(e.id());
@@ -294,13 +294,13 @@ protocol::Assign ExperimentController::make_assign(const Experiment& e, std::siz
   m.ly_comp = static_cast<std::uint8_t>(f.ly_comp);
   m.ly_derivatives = f.ly_derivatives;
   m.Ke = f.gains.Ke, m.Kz = f.gains.Kz, m.L = f.gains.L;
-  // Every narrowing below is within the parser's bounds (sim/scenario.h).
-  static_assert(sim::kMaxControlRate <= std::numeric_limits<std::uint16_t>::max());
+  // Every narrowing below is within the parser's bounds (scenario/scenario.h).
+  static_assert(scenario::kMaxControlRate <= std::numeric_limits<std::uint16_t>::max());
   m.control_rate = static_cast<std::uint16_t>(sc.control_rate);
   // A robot leader reports every tick: its followers compute each tick on its state of that
   // tick, as offline (docs/control.md, Finding 5); the others at the log rate, 50 Hz at least.
   const bool leads = std::any_of(sc.agents.begin(), sc.agents.end(),
-                                 [&](const sim::AgentSpec& f) { return f.leader == a.id; });
+                                 [&](const scenario::AgentSpec& f) { return f.leader == a.id; });
   m.report_rate = static_cast<std::uint16_t>(
       leads ? sc.control_rate : std::min(sc.control_rate, std::max(sc.log_rate, 50)));
   m.hold_timeout = sc.hold_timeout, m.stop_timeout = sc.stop_timeout;

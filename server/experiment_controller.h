@@ -75,7 +75,7 @@ inline constexpr std::int64_t kStartLeadNs = 300'000'000;
 
 // An experiment's catalog row as it is created (controller_records.cpp): `text` is the
 // scenario as given ("": its JSON).
-db::ExperimentRecord catalog_record(const sim::Scenario& sc, const std::string& text,
+db::ExperimentRecord catalog_record(const scenario::Scenario& sc, const std::string& text,
                                     double time_scale, double created_unix);
 
 class ExperimentController {
@@ -108,7 +108,7 @@ class ExperimentController {
   int next_id() { return next_id_++; }
   // Adds experiment `id` (its record already in the catalog) and makes it the active one,
   // unless one started since can_create(): then it waits as an older created one.
-  CommandResult add_experiment(std::int64_t now_ns, int id, sim::Scenario scenario,
+  CommandResult add_experiment(std::int64_t now_ns, int id, scenario::Scenario scenario,
                                bool auto_start);
   CommandResult start_experiment(std::int64_t now_ns, int id);
   CommandResult stop_experiment(std::int64_t now_ns, int id);

@@ -148,10 +148,10 @@ void Hub::poll_shutdown() {
 json Hub::robots() const { return core_.robots(monotonic_ns()); }
 
 void Hub::create_experiment(const std::string& text, bool auto_start, Created done) {
-  std::optional<sim::Scenario> sc;
+  std::optional<scenario::Scenario> sc;
   try {
-    sc = sim::parse_scenario_text(text, "scenario");
-  } catch (const sim::ScenarioError& e) {
+    sc = scenario::parse_scenario_text(text, "scenario");
+  } catch (const scenario::ScenarioError& e) {
     return done({CommandStatus::kInvalid,
                  {{"error", e.what()}, {"path", e.path()}, {"detail", e.detail()}}});
   }
@@ -161,7 +161,7 @@ void Hub::create_experiment(const std::string& text, bool auto_start, Created do
 // The catalog assigns the id (AUTOINCREMENT: ids and rows as testbed-sim's), by an insert
 // on the workers; the core takes the experiment on the io thread once it is recorded. Should
 // an experiment start meanwhile, the new one waits as an older created one.
-void Hub::create_experiment(sim::Scenario sc, bool auto_start, const std::string& text,
+void Hub::create_experiment(scenario::Scenario sc, bool auto_start, const std::string& text,
                             Created done) {
   if (CommandResult r = core_.can_create(); !r.ok()) return done(r);
   if (!cfg_.catalog) return add_created(core_.next_id(), std::move(sc), auto_start, done);
@@ -191,7 +191,7 @@ void Hub::create_experiment(sim::Scenario sc, bool auto_start, const std::string
   });
 }
 
-void Hub::add_created(std::int64_t id, sim::Scenario sc, bool auto_start, const Created& done) {
+void Hub::add_created(std::int64_t id, scenario::Scenario sc, bool auto_start, const Created& done) {
   const CommandResult r =
       core_.add_experiment(monotonic_ns(), static_cast<int>(id), std::move(sc), auto_start);
   arm_stream();

@@ -64,7 +64,7 @@ class Hub {
   // recorded or there are no workers) with kCreated {"id"} or why not.
   using Created = std::function<void(const CommandResult&)>;
   void create_experiment(const std::string& scenario_text, bool auto_start, Created done);
-  void create_experiment(sim::Scenario scenario, bool auto_start, const std::string& text,
+  void create_experiment(scenario::Scenario scenario, bool auto_start, const std::string& text,
                          Created done);
   // Whether the hub holds experiment `id` (the current server's experiments).
   bool has_experiment(int id) const { return core_.has_experiment(id); }
@@ -98,7 +98,7 @@ class Hub {
   void housekeeping();
   void arm_stream();  // the stream timer at the core's next deadline
   void poll_shutdown();
-  void add_created(std::int64_t id, sim::Scenario sc, bool auto_start, const Created& done);
+  void add_created(std::int64_t id, scenario::Scenario sc, bool auto_start, const Created& done);
   void log(const nlohmann::json& event) const;
 
   boost::asio::io_context& io_;

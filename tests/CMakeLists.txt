@@ -1,5 +1,5 @@
 # Every tests/<module>/*_test.cpp is one GoogleTest executable.
-# Folder decides the label: control/ and sim/ are `unit`; integration/ is `integration`;
+# Folder decides the label: the library folders and architecture/ are `unit`; integration/ is `integration`;
 # browser/ is `browser`.
 find_package(GTest REQUIRED)
 include(GoogleTest)
@@ -33,13 +33,20 @@ function(testbed_add_tests folder label libs)
 endfunction()
 
 testbed_add_tests(control unit control)
+testbed_add_tests(scenario unit scenario)
 testbed_add_tests(sim unit sim)
+testbed_add_tests(identify unit identify)
 testbed_add_tests(tools unit netem_lib)
+# The include checker and the tree against docs/architecture.md (no library: it reads files).
+testbed_add_tests(architecture unit "")
 if(TARGET protocol)
   testbed_add_tests(protocol unit protocol)
 endif()
 if(TARGET db)
-  testbed_add_tests(db unit db)
+  testbed_add_tests(db unit "db;scenario")
+endif()
+if(TARGET testbed-sim)
+  testbed_add_tests(offline unit "sim;db")
 endif()
 if(TARGET server_lib)
   testbed_add_tests(server unit server_lib)

@@ -19,10 +19,15 @@ class ScriptedDrive final : public Drive {
     next.wheels = {};
     return r;
   }
-  bool configure_simulation(const SimSetup&) override { return false; }
-  bool simulated() const override { return false; }
+  DriveReading coast(double) override { return ++coasts, DriveReading{}; }
+  std::string describe(DriveStatus s) const override {
+    return s == DriveStatus::kSilent       ? "no encoder frame for more than 50 ms"
+           : s == DriveStatus::kPortClosed ? "serial port closed"
+                                           : "";
+  }
   DriveReading next;
   control::WheelTorques last;
+  int coasts = 0;
 };
 
 struct HardwareAgent : ::testing::Test {
@@ -47,6 +52,19 @@ struct HardwareAgent : ::testing::Test {
     }
   }
 };
+
+TEST_F(HardwareAgent, AfterAStallTheEncodersTellWhereItWent) {
+  ASSERT_TRUE(agent.handle(assign_cmd(circle_assign())));
+  ASSERT_TRUE(agent.handle(start_cmd(kExperiment)));
+  const protocol::State before = report();
+  ASSERT_TRUE(agent.resync(agent.tick_deadline_ns() + 1'000'000'000));  // a 1 s stall
+  drive.next.wheels = {0.05, 0.05};  // where it rolled meanwhile, in the next read
+  const protocol::State after = report();
+  EXPECT_GE(drive.coasts, kRate - 1) << "the periods it missed";
+  EXPECT_NEAR(std::hypot(after.x - before.x, after.y - before.y), 0.05, 1e-9)
+      << "coasting a real drive moves nothing";
+  EXPECT_EQ(after.has_true_pose, 0);
+}
 
 TEST_F(HardwareAgent, OdometryStartsAtTheAssignedStartPose) {
   ASSERT_TRUE(agent.handle(assign_cmd(circle_assign())));  // from (0.3, −1.5, 0)
@@ -94,8 +112,7 @@ TEST_F(HardwareAgent, AFaultIsZeroTorqueWithTheErrorStillReported) {
   EXPECT_FALSE(agent.drive_fault());
   EXPECT_EQ(agent.drive_faults(), 0u);
 
-  drive.next.fault = true;
-  drive.next.fault_reason = "no encoder frame for more than 50 ms";
+  drive.next.status = DriveStatus::kSilent;
   for (int k = 0; k < 30; ++k) {
     const TickOutput out = agent.tick(fresh());
     EXPECT_TRUE(zero(out.tau)) << "tick " << k;
@@ -110,12 +127,12 @@ TEST_F(HardwareAgent, AFaultIsZeroTorqueWithTheErrorStillReported) {
   EXPECT_TRUE(agent.drive_fault());
   EXPECT_EQ(agent.drive_fault_reason(), "no encoder frame for more than 50 ms");
   EXPECT_EQ(agent.drive_faults(), 1u);
-  drive.next.fault_reason = "serial port closed";  // the reason changes: the same episode
+  drive.next.status = DriveStatus::kPortClosed;  // the reason changes: the same episode
   agent.tick(fresh());
   EXPECT_EQ(agent.drive_fault_reason(), "serial port closed");
   EXPECT_EQ(agent.drive_faults(), 1u);
 
-  drive.next.fault = false;
+  drive.next.status = DriveStatus::kOk;
   EXPECT_FALSE(zero(agent.tick(fresh()).tau));
   EXPECT_FALSE(agent.drive_fault());
   for (int k = 0; k < 30; ++k) {
@@ -123,7 +140,7 @@ TEST_F(HardwareAgent, AFaultIsZeroTorqueWithTheErrorStillReported) {
       EXPECT_EQ(out.state.mode, Mode::kRunning) << "back from the fault";
     }
   }
-  drive.next.fault = true;
+  drive.next.status = DriveStatus::kSilent;
   agent.tick(fresh());
   EXPECT_EQ(agent.drive_faults(), 2u);
 }

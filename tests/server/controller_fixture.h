@@ -169,7 +169,7 @@ class Core : public ::testing::Test {
     EXPECT_TRUE(can.ok()) << can.body;
     if (!can.ok()) return 0;
     const CommandResult r = core_.add_experiment(
-        now_, core_.next_id(), sim::parse_scenario_text(scenario, "scenario"), auto_start);
+        now_, core_.next_id(), scenario::parse_scenario_text(scenario, "scenario"), auto_start);
     EXPECT_EQ(r.status, CommandStatus::kCreated) << r.body;
     return r.body["id"].get<int>();
   }

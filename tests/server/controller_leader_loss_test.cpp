@@ -59,7 +59,7 @@ TEST_F(LeaderLoss, UnderReferenceTheFollowerSwitchesToTheReferenceAndBackOnceIts
   EXPECT_EQ(to_ref.leader_is_robot, 0);
   EXPECT_EQ(to_ref.leader_name.str(), "reference");
   const control::FollowerConfig composed =
-      composed_follower(sim::parse_scenario_text(two_agents("reference", 20), "s"), 1);
+      composed_follower(scenario::parse_scenario_text(two_agents("reference", 20), "s"), 1);
   EXPECT_EQ(to_ref.lx_off, composed.lx_off);
   EXPECT_EQ(to_ref.ly_off, composed.ly_off);
   EXPECT_EQ(core_.experiment(now_, id).body["agents"][1]["follows"], "reference");

@@ -11,8 +11,8 @@
 #include <sstream>
 #include <string>
 
+#include "scenario/scenario.h"
 #include "sim/output_estimate.h"
-#include "sim/scenario.h"
 
 namespace {
 
@@ -251,13 +251,14 @@ TEST_F(SimCli, BadMaxOutputIsAUsageError) {
         run_sim(kScenarios + "corner_tracking.json --out " + out.string() + " --max-output " + bad);
     EXPECT_EQ(r.code, 2) << bad;
     EXPECT_EQ(r.err.rfind(std::string("testbed-sim: --max-output: expected a size such as 500M, "
-                                      "10G or 2000000 (got '") + bad + "')\n", 0),
+                                      "10G or 2000000 (got '") +
+                              bad + "')\n",
+                          0),
               0u)
         << r.err;
   }
-  EXPECT_EQ(run_sim(kScenarios + "corner_tracking.json --out " + out.string() + " --max-output")
-                .code,
-            2);
+  EXPECT_EQ(
+      run_sim(kScenarios + "corner_tracking.json --out " + out.string() + " --max-output").code, 2);
   EXPECT_FALSE(fs::exists(out));
 }
 
@@ -269,7 +270,8 @@ TEST_F(SimCli, TheEstimateIsCloseToWhatIsWritten) {
       run_sim(sc + " --out " + out.string() + " --plot --db " + db.string() + " --quiet", 120);
   ASSERT_EQ(r.code, 0) << r.err;
   using namespace testbed::sim;
-  const OutputEstimate e = estimate_outputs(load_scenario_file(sc), {true, true, true});
+  const OutputEstimate e =
+      estimate_outputs(testbed::scenario::load_scenario_file(sc), {true, true, true});
   const double csv = static_cast<double>(fs::file_size(out / "samples.csv"));
   EXPECT_NEAR(static_cast<double>(e.csv_bytes) / csv, 1.0, 0.10) << csv;
   EXPECT_LE(fs::file_size(out / "plot.svg"), e.plot_bytes);
