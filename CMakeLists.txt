@@ -16,7 +16,10 @@ set(TESTBED_SANITIZE "" CACHE STRING "Sanitizers to build with, e.g. address;und
 if(DEFINED ENV{TESTBED_CCACHE} AND NOT CMAKE_CXX_COMPILER_LAUNCHER)
   find_program(TESTBED_CCACHE_PROGRAM ccache)
   if(TESTBED_CCACHE_PROGRAM)
-    set(CMAKE_CXX_COMPILER_LAUNCHER ${TESTBED_CCACHE_PROGRAM})
+    # Precompiled headers (cmake/precompiled_headers.cmake) are cached only with this sloppiness.
+    set(CMAKE_CXX_COMPILER_LAUNCHER ${CMAKE_COMMAND} -E env
+        CCACHE_SLOPPINESS=pch_defines,time_macros,include_file_mtime,include_file_ctime
+        ${TESTBED_CCACHE_PROGRAM})
   endif()
 endif()
 option(TESTBED_FUZZ "Build the libFuzzer targets of tests/fuzz (clang only; preset fuzz)" OFF)
@@ -56,6 +59,9 @@ foreach(module protocol server robot_client db)
     add_subdirectory(${module})
   endif()
 endforeach()
+
+include(cmake/precompiled_headers.cmake)
+testbed_library_pch(server_lib)
 
 if(TESTBED_BUILD_TESTS)
   enable_testing()

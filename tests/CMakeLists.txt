@@ -5,6 +5,9 @@ find_package(GTest REQUIRED)
 include(GoogleTest)
 add_subdirectory(tools)  # testbed-netem, before the tests that depend on it
 
+# The folders whose tests use networking share the larger precompiled header.
+set(TESTBED_NETWORK_TEST_FOLDERS server robot_client integration browser tools)
+
 function(testbed_add_tests folder label libs)
   file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${folder}/*_test.cpp)
   foreach(src ${sources})
@@ -13,9 +16,12 @@ function(testbed_add_tests folder label libs)
     add_executable(${target} ${src})
     set_property(GLOBAL APPEND PROPERTY TESTBED_TESTS_${label} ${target})
     target_link_libraries(${target} PRIVATE ${libs} GTest::gtest GTest::gtest_main)
-    target_include_directories(${target} PRIVATE ${PROJECT_SOURCE_DIR})
-    target_compile_definitions(${target} PRIVATE
-      TESTBED_SOURCE_DIR="${PROJECT_SOURCE_DIR}" TESTBED_BINARY_DIR="${CMAKE_BINARY_DIR}")
+    testbed_test_flags(${target})
+    if(folder IN_LIST TESTBED_NETWORK_TEST_FOLDERS)
+      testbed_test_pch(${target} network)
+    else()
+      testbed_test_pch(${target} light)
+    endif()
     set_target_properties(${target} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
     foreach(tool testbed-sim testbed-server testbed-robot testbed-db testbed-board-emu testbed-netem testbed-estop)
       if(TARGET ${tool})
@@ -24,6 +30,11 @@ function(testbed_add_tests folder label libs)
     endforeach()
     if(label STREQUAL "unit")
       gtest_discover_tests(${target} PROPERTIES LABELS ${label} DISCOVERY_TIMEOUT 60)
+    elseif(TESTBED_SANITIZE)
+      # Under the sanitizers (./testbed test --sanitize, CI's sanitize phase) the suite is
+      # run for the sanitizers' findings, and a test failing there on timing alone does not
+      # fail CI (.ci/run): two at a time, as ctest -j gives.
+      gtest_discover_tests(${target} PROPERTIES LABELS ${label} TIMEOUT 300 DISCOVERY_TIMEOUT 60)
     else()
       # Real processes with real-time loops: one at a time, so they do not share 2 cores.
       gtest_discover_tests(${target} PROPERTIES LABELS ${label} RUN_SERIAL TRUE TIMEOUT 300
@@ -49,9 +60,14 @@ if(TARGET robot_lib)
 endif()
 if(TARGET testbed-server AND TARGET testbed-robot)
   find_package(Boost 1.74 REQUIRED COMPONENTS system)
-  testbed_add_tests(integration integration "db;protocol;Boost::boost;Boost::system;nlohmann_json::nlohmann_json")
+  # The harness's compiled part (its HTTP client), with the tests' flags.
+  add_library(integration_harness STATIC integration/harness.cpp)
+  testbed_test_flags(integration_harness)
+  testbed_test_pch(integration_harness network)
+  testbed_add_tests(integration integration
+                    "integration_harness;db;protocol;Boost::boost;Boost::system;nlohmann_json::nlohmann_json")
   # The dashboard in headless Chromium (playwright-core from web/node_modules).
-  testbed_add_tests(browser browser "db;Boost::boost;Boost::system;nlohmann_json::nlohmann_json")
+  testbed_add_tests(browser browser "integration_harness;db;Boost::boost;Boost::system;nlohmann_json::nlohmann_json")
 endif()
 
 # `./testbed test --integration` builds only these (and the programs they start).
