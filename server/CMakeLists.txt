@@ -32,7 +32,7 @@ target_link_libraries(server_lib PUBLIC sim protocol db build_info Boost::boost 
   nlohmann_json::nlohmann_json)
 
 add_executable(testbed-server main.cpp)
-target_link_libraries(testbed-server PRIVATE server_lib)
+target_link_libraries(testbed-server PRIVATE server_lib cli)
 # Where the dashboard and the scenario files are when --web / --scenarios are not given.
 target_compile_definitions(testbed-server PRIVATE
   TESTBED_WEB_DIR="${PROJECT_SOURCE_DIR}/web"
@@ -40,4 +40,4 @@ target_compile_definitions(testbed-server PRIVATE
 
 # E-STOP without HTTP, over UDP to the server or straight to daemons (docs/protocol.md).
 add_executable(testbed-estop estop_main.cpp)
-target_link_libraries(testbed-estop PRIVATE protocol Boost::boost Boost::system)
+target_link_libraries(testbed-estop PRIVATE protocol cli Boost::boost Boost::system)

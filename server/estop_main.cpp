@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "common/cli.h"
 #include "protocol/auth.h"
 #include "protocol/clock.h"
 #include "protocol/messages.h"
@@ -24,25 +25,13 @@ namespace asio = boost::asio;
 using asio::ip::udp;
 using namespace testbed;
 
-constexpr const char* kUsage =
-    "usage: testbed-estop [--server HOST:PORT] [--robot HOST:PORT[,HOST:PORT...]]...\n"
-    "                     [--key FILE] [--timeout S] [--quiet]\n"
-    "  E-STOPs robots without HTTP, over the testbed's UDP protocol.\n"
-    "  --server HOST:PORT: the server's UDP port (default 127.0.0.1:47800 when no --robot is\n"
-    "  given). It E-STOPs every daemon it has, as POST /api/estop does, and reports how many\n"
-    "  acknowledged.\n"
-    "  --robot HOST:PORT: straight to a daemon, at the UDP port it printed at start (\"UDP\n"
-    "  port N\") or was given with testbed-robot --port; works with the server gone.\n"
-    "  Repeatable, or a comma-separated list. With --server too, both are done.\n"
-    "  --key FILE: the lab key, when the lab has one (the server's and daemons' --key): the\n"
-    "  ESTOP is signed and the answers verified. Unsigned, a lab with a key drops it.\n"
-    "  --timeout S: give up after S seconds (0.1..60, default 5).\n"
-    "  Exit codes: 0 every target answered and every robot acknowledged; 1 a target did not\n"
-    "  answer in time, or the server reports robots that did not acknowledge; 2 bad usage.\n";
-
-struct UsageError : std::runtime_error {
-  using std::runtime_error::runtime_error;
-};
+constexpr const char* kFooter =
+    "--server E-STOPs every daemon the server has, as POST /api/estop does, and reports how\n"
+    "many acknowledged; --robot goes straight to a daemon, at the UDP port it printed at\n"
+    "start (\"UDP port N\") or was given with testbed-robot --port, and works with the\n"
+    "server gone. With both, both are done.\n"
+    "Exit codes: 0 every target answered and every robot acknowledged; 1 a target did not\n"
+    "answer in time, or the server reports robots that did not acknowledge; 2 bad usage.";
 
 struct Options {
   std::optional<std::string> server;
@@ -52,42 +41,45 @@ struct Options {
   bool quiet = false;
 };
 
-Options parse(int argc, char** argv) {
-  Options o;
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    auto value = [&]() -> std::string {
-      if (i + 1 >= argc) throw UsageError(a + " needs a value");
-      return argv[++i];
-    };
-    if (a == "--server") {
-      o.server = value();
-    } else if (a == "--robot") {
-      const std::string list = value();
-      for (std::size_t start = 0; start <= list.size();) {
-        const std::size_t comma = std::min(list.find(',', start), list.size());
-        if (comma == start) throw UsageError("--robot: empty HOST:PORT in '" + list + "'");
-        o.robots.push_back(list.substr(start, comma - start));
-        start = comma + 1;
-      }
-    } else if (a == "--key") {
-      o.key = value();
-    } else if (a == "--timeout") {
-      const std::string v = value();
-      const auto r = std::from_chars(v.data(), v.data() + v.size(), o.timeout);
-      if (r.ec != std::errc() || r.ptr != v.data() + v.size() ||
-          !(o.timeout >= 0.1 && o.timeout <= 60))
-        throw UsageError("--timeout: expected seconds in [0.1, 60] (got '" + v + "')");
-    } else if (a == "--quiet") {
-      o.quiet = true;
-    } else if (a == "-h" || a == "--help") {
-      throw UsageError("");
-    } else {
-      throw UsageError("unknown option '" + a + "'");
-    }
-  }
-  if (!o.server && o.robots.empty()) o.server = "127.0.0.1:47800";
-  return o;
+void add_options(CLI::App& app, Options& o) {
+  cli::setup(app, kFooter);
+  app.add_option_function<std::string>(
+         "--server", [&o](const std::string& v) { o.server = v; },
+         "the server's UDP port (default 127.0.0.1:47800 when no --robot is given)")
+      ->type_name("HOST:PORT");
+  app.add_option_function<std::vector<std::string>>(
+         "--robot",
+         [&o](const std::vector<std::string>& lists) {
+           for (const std::string& list : lists)
+             for (std::size_t start = 0; start <= list.size();) {
+               const std::size_t comma = std::min(list.find(',', start), list.size());
+               if (comma == start)
+                 throw cli::UsageError("--robot: empty HOST:PORT in '" + list + "'");
+               o.robots.push_back(list.substr(start, comma - start));
+               start = comma + 1;
+             }
+         },
+         "a daemon's UDP port, straight (works with the server gone); repeatable, or a "
+         "comma-separated list")
+      ->type_name("HOST:PORT[,HOST:PORT...]")
+      ->expected(1)
+      ->allow_extra_args(false)
+      ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll);
+  app.add_option("--key", o.key,
+                 "the lab key, when the lab has one (the server's and daemons' --key): the ESTOP "
+                 "is signed and the answers verified. Unsigned, a lab with a key drops it")
+      ->type_name("FILE");
+  app.add_option("--timeout", o.timeout, "give up after S seconds (0.1..60)")
+      ->type_name("S")
+      ->check(cli::check([](const std::string& v) {
+        double s = 0;
+        const auto r = std::from_chars(v.data(), v.data() + v.size(), s);
+        if (r.ec == std::errc() && r.ptr == v.data() + v.size() && s >= 0.1 && s <= 60)
+          return std::string();
+        return "expected seconds in [0.1, 60] (got '" + v + "')";
+      }))
+      ->capture_default_str();
+  app.add_flag("--quiet", o.quiet, "no line per robot estopped");
 }
 
 udp::endpoint resolve(asio::io_context& io, const std::string& flag, const std::string& hostport) {
@@ -97,12 +89,13 @@ udp::endpoint resolve(asio::io_context& io, const std::string& flag, const std::
   const auto r = std::from_chars(p, hostport.data() + hostport.size(), port);
   if (colon == std::string::npos || colon == 0 || r.ec != std::errc() ||
       r.ptr != hostport.data() + hostport.size() || port < 1 || port > 65535)
-    throw UsageError(flag + ": expected HOST:PORT with a port 1..65535 (got '" + hostport + "')");
+    throw cli::UsageError(flag + ": expected HOST:PORT with a port 1..65535 (got '" + hostport +
+                          "')");
   udp::resolver res(io);
   boost::system::error_code ec;
   auto results = res.resolve(udp::v4(), hostport.substr(0, colon), std::to_string(port), ec);
   if (ec || results.empty())
-    throw UsageError(flag + ": cannot resolve '" + hostport.substr(0, colon) + "'");
+    throw cli::UsageError(flag + ": cannot resolve '" + hostport.substr(0, colon) + "'");
   return *results.begin();
 }
 
@@ -208,21 +201,23 @@ class Estopper {
 
 int main(int argc, char** argv) {
   Options o;
+  CLI::App app{"testbed-estop: E-STOPs robots without HTTP, over the testbed's UDP protocol.",
+               "testbed-estop"};
+  add_options(app, o);
   asio::io_context io;
   std::vector<Target> targets;
   std::optional<protocol::AuthKey> key;
   try {
-    o = parse(argc, argv);
+    app.parse(argc, argv);
+    if (!o.server && o.robots.empty()) o.server = "127.0.0.1:47800";
     if (!o.key.empty()) key = protocol::load_key_file(o.key);
     if (o.server)
       targets.push_back(
           {true, *o.server, resolve(io, "--server", *o.server), false, false, {}, 0, 0});
     for (const std::string& r : o.robots)
       targets.push_back({false, r, resolve(io, "--robot", r), false, false, {}, 0, 0});
-  } catch (const UsageError& e) {
-    if (*e.what()) std::fprintf(stderr, "testbed-estop: %s\n", e.what());
-    std::fputs(kUsage, *e.what() ? stderr : stdout);
-    return *e.what() ? 2 : 0;
+  } catch (const CLI::Error& e) {
+    return cli::exit(app, e);
   } catch (const protocol::KeyFileError& e) {
     std::fprintf(stderr, "testbed-estop: --key: %s\n", e.what());
     return 2;

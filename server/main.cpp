@@ -4,25 +4,28 @@
 #include <boost/asio/signal_set.hpp>
 #include <boost/asio/thread_pool.hpp>
 #include <charconv>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <functional>
+#include <limits>
 #include <memory>
 #include <optional>
 #include <string>
 #include <vector>
 
+#include "common/cli.h"
 #include "db/store.h"
 #include "db/writer.h"
 #include "server/access_policy.h"
 #include "server/api.h"
 #include "server/auth_token.h"
 #include "server/bind_error.h"
-#include "server/store_api.h"
 #include "server/http_server.h"
 #include "server/hub.h"
 #include "server/scenario_api.h"
 #include "server/static_files.h"
+#include "server/store_api.h"
 #include "server/telemetry.h"
 #include "server/websocket_session.h"
 #include "sim/scenario.h"
@@ -32,33 +35,17 @@ namespace {
 namespace asio = boost::asio;
 using namespace testbed;
 
-constexpr const char* kUsage =
-    "usage: testbed-server [--bind 127.0.0.1] [--udp-port 47800] [--http-port 8080]\n"
-    "                      [--time-scale S] [--run SCENARIO.json] [--db FILE] [--ws-rate HZ]\n"
-    "                      [--web DIR] [--scenarios DIR] [--token-file FILE]\n"
-    "                      [--allow-origin ORIGIN]... [--key FILE] [--quiet]\n"
-    "  Port 0 picks a free port; the ports taken are printed on stdout, with the dashboard's\n"
-    "  address and its token (http://127.0.0.1:PORT/#token=...).\n"
-    "  --time-scale S runs experiments S times faster than wall time (simulated plants only).\n"
-    "  --run FILE creates the experiment and starts it once every daemon it names is connected.\n"
-    "  --db FILE records every experiment (default testbed.db in the working directory).\n"
-    "  --ws-rate HZ: snapshots per second on the WebSocket feed GET /ws (1..100, default 20).\n"
-    "  --web DIR: the dashboard served at / (default: web/ of the source tree).\n"
-    "  --scenarios DIR: the scenario files the dashboard offers (default: scenarios/ of the\n"
-    "  source tree).\n"
-    "  --token-file FILE: the bearer token every change over HTTP needs (docs/api.md); the\n"
-    "  file must exist, readable by its owner only. Default: testbed.token beside --db (in\n"
-    "  the working directory for :memory:), made with a new random token if missing.\n"
-    "  --allow-origin ORIGIN: also let pages from ORIGIN (http://host:port) open /ws.\n"
-    "  --key FILE: the lab key (readable by its owner only, at least 32 bytes): every UDP\n"
-    "  datagram is signed and verified (docs/protocol.md, Authentication). Without it the\n"
-    "  server binds only loopback addresses.\n"
-    "  Signals: SIGUSR1 E-STOPs every daemon (as POST /api/estop) and goes on serving;\n"
-    "  SIGINT/SIGTERM stop the running experiment (a controlled STOP, not an E-STOP), wait up\n"
-    "  to 1 s for the daemons' ACKs, then exit. testbed-estop E-STOPs over UDP, without HTTP.\n"
-    "  Exit codes: 0 stopped by SIGINT/SIGTERM, 1 runtime failure (among them a port in use,\n"
-    "  most often by another testbed-server: the message names the socket, UDP or HTTP, its\n"
-    "  address and port), 2 bad usage.\n";
+constexpr const char* kFooter =
+    "Port 0 picks a free port; the ports taken are printed on stdout, with the dashboard's\n"
+    "address and its token (http://127.0.0.1:PORT/#token=...).\n"
+    "Without --key the server binds only loopback addresses; with it every UDP datagram is\n"
+    "signed and verified (docs/protocol.md, Authentication).\n"
+    "Signals: SIGUSR1 E-STOPs every daemon (as POST /api/estop) and goes on serving;\n"
+    "SIGINT/SIGTERM stop the running experiment (a controlled STOP, not an E-STOP), wait up\n"
+    "to 1 s for the daemons' ACKs, then exit. testbed-estop E-STOPs over UDP, without HTTP.\n"
+    "Exit codes: 0 stopped by SIGINT/SIGTERM, 1 runtime failure (among them a port in use,\n"
+    "most often by another testbed-server: the message names the socket, UDP or HTTP, its\n"
+    "address and port), 2 bad usage.";
 
 struct Options {
   std::string bind = "127.0.0.1";
@@ -76,82 +63,110 @@ struct Options {
   int db_max_pages = 0;  // --db-max-pages N (tests, not in the usage): a store full at N pages
 };
 
-struct UsageError : std::runtime_error {
-  using std::runtime_error::runtime_error;
-};
-
-int to_port(const std::string& flag, const std::string& v) {
-  int p = -1;
-  const auto r = std::from_chars(v.data(), v.data() + v.size(), p);
-  if (r.ec != std::errc() || r.ptr != v.data() + v.size() || p < 0 || p > 65535)
-    throw UsageError(flag + ": expected a port 0..65535 (got '" + v + "')");
-  return p;
+// `v` read whole as a T within [lo, hi]; "" when it is, else the message.
+template <class T>
+std::string in_range(const std::string& v, T lo, T hi, const std::string& expected) {
+  T x{};
+  const auto r = std::from_chars(v.data(), v.data() + v.size(), x);
+  if (r.ec == std::errc() && r.ptr == v.data() + v.size() && x >= lo && x <= hi) return "";
+  return expected + " (got '" + v + "')";
 }
 
-Options parse(int argc, char** argv) {
-  Options o;
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    auto value = [&]() -> std::string {
-      if (i + 1 >= argc) throw UsageError(a + " needs a value");
-      return argv[++i];
-    };
-    if (a == "--bind") o.bind = value();
-    else if (a == "--udp-port") o.udp_port = to_port(a, value());
-    else if (a == "--http-port") o.http_port = to_port(a, value());
-    else if (a == "--time-scale") {
-      const std::string v = value();
-      double s = 0;
-      const auto r = std::from_chars(v.data(), v.data() + v.size(), s);
-      if (r.ec != std::errc() || r.ptr != v.data() + v.size() || !(s > 0 && s <= 1000))
-        throw UsageError("--time-scale: expected a number in (0, 1000] (got '" + v + "')");
-      o.time_scale = s;
-    } else if (a == "--ws-rate") {
-      const std::string v = value();
-      double hz = 0;
-      const auto r = std::from_chars(v.data(), v.data() + v.size(), hz);
-      if (r.ec != std::errc() || r.ptr != v.data() + v.size() || !(hz >= 1 && hz <= 100))
-        throw UsageError("--ws-rate: expected a rate in [1, 100] Hz (got '" + v + "')");
-      o.ws_rate = hz;
-    } else if (a == "--run") o.run = value();
-    else if (a == "--db") o.db = value();
-    else if (a == "--web") o.web = value();
-    else if (a == "--scenarios") o.scenarios = value();
-    else if (a == "--token-file") o.token_file = value();
-    else if (a == "--allow-origin") o.allowed_origins.push_back(value());
-    else if (a == "--key") o.key = value();
-    else if (a == "--quiet") o.quiet = true;
-    else if (a == "--db-max-pages") {
-      const std::string v = value();
-      const auto r = std::from_chars(v.data(), v.data() + v.size(), o.db_max_pages);
-      if (r.ec != std::errc() || r.ptr != v.data() + v.size() || o.db_max_pages < 1)
-        throw UsageError("--db-max-pages: expected a whole number of pages >= 1 (got '" + v + "')");
-    }
-    else if (a == "-h" || a == "--help") throw UsageError("");
-    else throw UsageError("unknown option '" + a + "'");
-  }
+void add_options(CLI::App& app, Options& o) {
+  cli::setup(app, kFooter);
+  const auto port = cli::check(
+      [](const std::string& v) { return in_range(v, 0, 65535, "expected a port 0..65535"); });
+  app.add_option("--bind", o.bind, "the address both sockets bind")
+      ->type_name("ADDRESS")
+      ->capture_default_str();
+  app.add_option("--udp-port", o.udp_port, "the UDP port of the robots' protocol")
+      ->type_name("PORT")
+      ->check(port)
+      ->capture_default_str();
+  app.add_option("--http-port", o.http_port, "the HTTP port of the API and the dashboard")
+      ->type_name("PORT")
+      ->check(port)
+      ->capture_default_str();
+  app.add_option("--time-scale", o.time_scale,
+                 "runs experiments S times faster than wall time (simulated plants only)")
+      ->type_name("S")
+      ->check(cli::check([](const std::string& v) {
+        // (0, 1000]: the smallest double above 0 is the lower bound
+        return in_range(v, std::nextafter(0.0, 1.0), 1000.0, "expected a number in (0, 1000]");
+      }))
+      ->capture_default_str();
+  app.add_option("--run", o.run,
+                 "creates the experiment and starts it once every daemon it names is connected")
+      ->type_name("SCENARIO.json");
+  app.add_option("--db", o.db, "records every experiment (in the working directory by default)")
+      ->type_name("FILE")
+      ->capture_default_str();
+  app.add_option("--ws-rate", o.ws_rate,
+                 "snapshots per second on the WebSocket feed GET /ws (1..100)")
+      ->type_name("HZ")
+      ->check(cli::check([](const std::string& v) {
+        return in_range(v, 1.0, 100.0, "expected a rate in [1, 100] Hz");
+      }))
+      ->capture_default_str();
+  app.add_option("--web", o.web, "the dashboard served at / (default: web/ of the source tree)")
+      ->type_name("DIR");
+  app.add_option("--scenarios", o.scenarios,
+                 "the scenario files the dashboard offers (default: scenarios/ of the source tree)")
+      ->type_name("DIR");
+  app.add_option("--token-file", o.token_file,
+                 "the bearer token every change over HTTP needs (docs/api.md); the file must "
+                 "exist, readable by its owner only. Default: testbed.token beside --db (in the "
+                 "working directory for :memory:), made with a new random token if missing")
+      ->type_name("FILE");
+  app.add_option("--allow-origin", o.allowed_origins,
+                 "also let pages from ORIGIN (http://host:port) open /ws (repeatable)")
+      ->type_name("ORIGIN")
+      ->expected(1)
+      ->allow_extra_args(false)
+      ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll);
+  app.add_option("--key", o.key,
+                 "the lab key (readable by its owner only, at least 32 bytes): every UDP datagram "
+                 "is signed and verified. Without it the server binds only loopback addresses")
+      ->type_name("FILE");
+  app.add_flag("--quiet", o.quiet, "no progress lines on stderr");
+  app.add_option("--db-max-pages", o.db_max_pages)
+      ->group("")  // tests only: a store full at N pages
+      ->check(cli::check([](const std::string& v) {
+        return in_range(v, 1, std::numeric_limits<int>::max(),
+                        "expected a whole number of pages >= 1");
+      }));
+}
+
+// What CLI11 cannot see: --bind an address, and a non-loopback one only with a key.
+void check_options(const Options& o) {
   boost::system::error_code ec;
   const auto addr = asio::ip::make_address(o.bind, ec);
-  if (ec) throw UsageError("--bind: not an IP address: '" + o.bind + "'");
+  if (ec) throw cli::UsageError("--bind: not an IP address: '" + o.bind + "'");
   if (!addr.is_loopback() && o.key.empty())
-    throw UsageError("--bind " + o.bind + ": a non-loopback address needs --key FILE (UDP datagrams are authenticated only with a key)");
-  return o;
+    throw cli::UsageError("--bind " + o.bind +
+                          ": a non-loopback address needs --key FILE (UDP datagrams are "
+                          "authenticated only with a key)");
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
   Options o;
+  CLI::App app{
+      "testbed-server: the command server. Streams references over UDP to robot daemons, "
+      "relays leaders' states to followers, runs experiments, serves the JSON API and "
+      "the dashboard.",
+      "testbed-server"};
+  add_options(app, o);
   std::optional<sim::Scenario> run;
   std::optional<protocol::AuthKey> key;
   try {
-    o = parse(argc, argv);
+    app.parse(argc, argv);
+    check_options(o);
     if (!o.key.empty()) key = protocol::load_key_file(o.key);
     if (!o.run.empty()) run = sim::load_scenario_file(o.run);
-  } catch (const UsageError& e) {
-    if (*e.what()) std::fprintf(stderr, "testbed-server: %s\n", e.what());
-    std::fputs(kUsage, *e.what() ? stderr : stdout);
-    return *e.what() ? 2 : 0;
+  } catch (const CLI::Error& e) {
+    return cli::exit(app, e);
   } catch (const sim::ScenarioError& e) {
     std::fprintf(stderr, "%s\n", e.what());
     return 2;
