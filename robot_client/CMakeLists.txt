@@ -21,7 +21,7 @@ target_include_directories(robot_lib PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(robot_lib PUBLIC sim protocol Boost::boost Boost::system Threads::Threads)
 
 add_executable(testbed-robot main.cpp)
-target_link_libraries(testbed-robot PRIVATE robot_lib)
+target_link_libraries(testbed-robot PRIVATE robot_lib cli)
 
 add_executable(testbed-board-emu board_emu_main.cpp)
-target_link_libraries(testbed-board-emu PRIVATE robot_lib)
+target_link_libraries(testbed-board-emu PRIVATE robot_lib cli)

@@ -12,11 +12,14 @@
 #include <cstdio>
 #include <cstring>
 #include <ctime>
+#include <functional>
 #include <numbers>
+#include <optional>
 #include <sstream>
 #include <string>
 #include <vector>
 
+#include "common/cli.h"
 #include "robot_client/board_emulator.h"
 #include "sim/scenario.h"
 
@@ -25,24 +28,15 @@ namespace {
 using namespace testbed;
 using robot::BoardFault;
 
-constexpr const char* kUsage =
-    "usage: testbed-board-emu [--robot agent1|agent2|FILE.json] [--start X,Y,THETA_DEG]\n"
-    "                         [--ticks N] [--zeta M] [--seed N] [--encoder-rate HZ]\n"
-    "                         [--initial-count N] [--link PATH] [--control FIFO]\n"
-    "                         [--status-every S] [--duration S] [--quiet]\n"
-    "                         [--crc-errors P] [--drop-frames P]\n"
-    "                         [--stall-after S --stall-for S] [--silence-after S --silence-for S]\n"
-    "                         [--burst-after S --burst-for S] [--unplug-after S --unplug-for S]\n"
-    "  Emulates a motor board (docs/hardware.md) on a pseudo-terminal and prints its device\n"
-    "  path (the --link path when given) on the first line of stdout. With --status-every,\n"
-    "  one JSON line of the true state follows every S seconds. Events go to stderr.\n"
-    "  --control FIFO takes lines at run time: 'stall S', 'silence S', 'burst S', 'unplug S',\n"
-    "  'crc P', 'drop P', 'status'.\n"
-    "  Exit codes: 0 stopped by SIGINT/SIGTERM or --duration, 1 runtime failure, 2 bad usage.\n";
+constexpr const char* kFooter =
+    "Emulates a motor board (docs/hardware.md) on a pseudo-terminal and prints its device\n"
+    "path (the --link path when given) on the first line of stdout. With --status-every,\n"
+    "one JSON line of the true state follows every S seconds. Events go to stderr.\n"
+    "--control FIFO takes lines at run time: 'stall S', 'silence S', 'burst S', 'unplug S',\n"
+    "'crc P', 'drop P', 'status'.\n"
+    "Exit codes: 0 stopped by SIGINT/SIGTERM or --duration, 1 runtime failure, 2 bad usage.";
 
-struct UsageError : std::runtime_error {
-  using std::runtime_error::runtime_error;
-};
+using cli::UsageError;  // a bad value, on the command line or a --control line
 
 double to_double(const std::string& flag, const std::string& v) {
   double out = 0;
@@ -74,82 +68,121 @@ struct Options {
   bool quiet = false;
 };
 
-Options parse(int argc, char** argv) {
-  Options o;
+// What the command line gives before it is checked as a whole (finish()).
+struct Given {
   std::string robot_name = "agent1";
   std::optional<int> ticks;
   double after[robot::kBoardFaults] = {}, length[robot::kBoardFaults] = {};
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    auto value = [&]() -> std::string {
-      if (i + 1 >= argc) throw UsageError(a + " needs a value");
-      return argv[++i];
-    };
-    auto window = [&](const std::string& prefix, double* into) {
-      for (int k = 0; k < robot::kBoardFaults; ++k)
-        if (a == "--" + std::string(robot::to_string(static_cast<BoardFault>(k))) + prefix) {
-          into[k] = to_double(a, value());
-          if (into[k] < 0) throw UsageError(a + ": must be >= 0");
-          return true;
-        }
-      return false;
-    };
-    if (a == "--robot")
-      robot_name = value();
-    else if (a == "--start") {
-      const std::string v = value();
-      std::vector<double> xs;
-      std::stringstream ss(v);
-      for (std::string part; std::getline(ss, part, ',');) xs.push_back(to_double(a, part));
-      if (xs.size() != 3) throw UsageError("--start: expected X,Y,THETA_DEG (got '" + v + "')");
-      o.board.start = {xs[0], xs[1], xs[2] * std::numbers::pi / 180.0};
-    } else if (a == "--ticks")
-      ticks = static_cast<int>(to_whole(a, value(), 1, 1'000'000'000));
-    else if (a == "--zeta")
-      o.board.zeta = to_double(a, value());
-    else if (a == "--seed")
-      o.board.seed = static_cast<std::uint64_t>(to_whole(a, value(), 0, LLONG_MAX));
-    else if (a == "--encoder-rate")
-      o.board.encoder_rate = to_double(a, value());
-    else if (a == "--initial-count")
-      o.board.initial_count = to_whole(a, value(), INT32_MIN, INT32_MAX);
-    else if (a == "--link")
-      o.board.link = value();
-    else if (a == "--control")
-      o.control = value();
-    else if (a == "--status-every")
-      o.status_every = to_double(a, value());
-    else if (a == "--duration")
-      o.duration = to_double(a, value());
-    else if (a == "--crc-errors")
-      o.board.crc_error_rate = probability(a, value());
-    else if (a == "--drop-frames")
-      o.board.drop_rate = probability(a, value());
-    else if (a == "--quiet")
-      o.quiet = true;
-    else if (a == "-h" || a == "--help")
-      throw UsageError("");
-    else if (!window("-after", after) && !window("-for", length))
-      throw UsageError("unknown option '" + a + "'");
+};
+
+void add_options(CLI::App& app, Options& o, Given& g) {
+  cli::setup(app, kFooter);
+  // A value converted by `to` when CLI11 runs the option's callback (after parsing).
+  auto value = [&app](const std::string& flag, std::function<void(const std::string&)> to,
+                      const std::string& help, const std::string& type) {
+    return app.add_option_function<std::string>(flag, std::move(to), help)->type_name(type);
+  };
+  value(
+      "--robot", [&g](const std::string& v) { g.robot_name = v; },
+      "the robot's parameters and hardware (default agent1)", "agent1|agent2|FILE.json");
+  value(
+      "--start",
+      [&o](const std::string& v) {
+        std::vector<double> xs;
+        std::stringstream ss(v);
+        for (std::string part; std::getline(ss, part, ',');)
+          xs.push_back(to_double("--start", part));
+        if (xs.size() != 3) throw UsageError("--start: expected X,Y,THETA_DEG (got '" + v + "')");
+        o.board.start = {xs[0], xs[1], xs[2] * std::numbers::pi / 180.0};
+      },
+      "the robot's start pose [m, m, degrees]", "X,Y,THETA_DEG");
+  value(
+      "--ticks",
+      [&g](const std::string& v) {
+        g.ticks = static_cast<int>(to_whole("--ticks", v, 1, 1'000'000'000));
+      },
+      "encoder ticks per wheel revolution (default the robot file's)", "N");
+  value(
+      "--zeta", [&o](const std::string& v) { o.board.zeta = to_double("--zeta", v); },
+      "an error ζ added to each wheel's travel per ENCODER frame [m]", "M");
+  value(
+      "--seed",
+      [&o](const std::string& v) {
+        o.board.seed = static_cast<std::uint64_t>(to_whole("--seed", v, 0, LLONG_MAX));
+      },
+      "the seed of the random faults and the boot id (default 1)", "N");
+  value(
+      "--encoder-rate",
+      [&o](const std::string& v) { o.board.encoder_rate = to_double("--encoder-rate", v); },
+      "ENCODER frames per second (default 200)", "HZ");
+  value(
+      "--initial-count",
+      [&o](const std::string& v) {
+        o.board.initial_count = to_whole("--initial-count", v, INT32_MIN, INT32_MAX);
+      },
+      "both counters at power-up (to exercise wrap-around)", "N");
+  value(
+      "--link", [&o](const std::string& v) { o.board.link = v; },
+      "a symlink to the device that survives unplugging", "PATH");
+  value(
+      "--control", [&o](const std::string& v) { o.control = v; },
+      "a FIFO of control lines at run time (below)", "FIFO");
+  value(
+      "--status-every",
+      [&o](const std::string& v) { o.status_every = to_double("--status-every", v); },
+      "one JSON line of the true state on stdout every S seconds", "S");
+  value(
+      "--duration", [&o](const std::string& v) { o.duration = to_double("--duration", v); },
+      "stop after S seconds (default: at SIGINT/SIGTERM)", "S");
+  app.add_flag("--quiet", o.quiet, "no events on stderr");
+  value(
+      "--crc-errors",
+      [&o](const std::string& v) { o.board.crc_error_rate = probability("--crc-errors", v); },
+      "the probability of a frame with a bad CRC", "P");
+  value(
+      "--drop-frames",
+      [&o](const std::string& v) { o.board.drop_rate = probability("--drop-frames", v); },
+      "the probability of a frame dropped", "P");
+  for (int k = 0; k < robot::kBoardFaults; ++k) {
+    const std::string name = robot::to_string(static_cast<BoardFault>(k));
+    for (const bool is_after : {true, false}) {
+      const std::string flag = "--" + name + (is_after ? "-after" : "-for");
+      double* into = is_after ? &g.after[k] : &g.length[k];
+      value(
+          flag,
+          [flag, into](const std::string& v) {
+            *into = to_double(flag, v);
+            if (*into < 0) throw UsageError(flag + ": must be >= 0");
+          },
+          is_after ? "the " + name + " fault S seconds in (with --" + name + "-for)"
+                   : "the " + name + " fault's length",
+          "S");
+    }
   }
-  if (auto b = robot::builtin_hardware_robot(robot_name)) {
+}
+
+// The board from what was given, checked as a whole.
+void finish(Options& o, const Given& g) {
+  if (auto b = robot::builtin_hardware_robot(g.robot_name)) {
     o.board.params = b->params;
     o.board.hardware = *b->hardware;
-  } else if (robot_name.ends_with(".json")) {
-    const robot::RobotFile f = robot::read_robot_file(robot_name);
+  } else if (g.robot_name.ends_with(".json")) {
+    const robot::RobotFile f = robot::read_robot_file(g.robot_name);
     if (!f.hardware)
-      throw UsageError(robot_name + ": needs ticks_per_rev and torque_per_count for a board");
+      throw UsageError(g.robot_name + ": needs ticks_per_rev and torque_per_count for a board");
     o.board.params = f.params;
     o.board.hardware = *f.hardware;
   } else {
-    throw UsageError("--robot: expected agent1, agent2 or a FILE.json (got '" + robot_name + "')");
+    throw UsageError("--robot: expected agent1, agent2 or a FILE.json (got '" + g.robot_name +
+                     "')");
   }
-  if (ticks) o.board.hardware.ticks_per_rev = *ticks;
+  if (g.ticks) o.board.hardware.ticks_per_rev = *g.ticks;
   for (int k = 0; k < robot::kBoardFaults; ++k) {
     const std::string name = robot::to_string(static_cast<BoardFault>(k));
-    if (after[k] > 0 && length[k] <= 0)
+    if (g.after[k] > 0 && g.length[k] <= 0)
       throw UsageError("--" + name + "-after needs --" + name + "-for");
-    if (length[k] > 0) o.board.faults.push_back({static_cast<BoardFault>(k), after[k], length[k]});
+    if (g.length[k] > 0)
+      o.board.faults.push_back({static_cast<BoardFault>(k), g.after[k], g.length[k]});
   }
   if (o.status_every < 0 || o.duration < 0)
     throw UsageError("--status-every, --duration: must be >= 0");
@@ -158,7 +191,6 @@ Options parse(int argc, char** argv) {
   } catch (const std::invalid_argument& e) {
     throw UsageError(e.what());
   }
-  return o;
 }
 
 volatile sig_atomic_t g_stop = 0;
@@ -254,12 +286,17 @@ void control_line(robot::BoardEmulator& b, const std::string& line, double now) 
 
 int main(int argc, char** argv) {
   Options o;
+  Given given;
+  CLI::App app{
+      "testbed-board-emu: a motor board on a pseudo-terminal, for hardware-in-the-loop "
+      "runs of testbed-robot --plant hardware:serial:DEVICE.",
+      "testbed-board-emu"};
+  add_options(app, o, given);
   try {
-    o = parse(argc, argv);
-  } catch (const UsageError& e) {
-    if (*e.what()) std::fprintf(stderr, "testbed-board-emu: %s\n", e.what());
-    std::fputs(kUsage, *e.what() ? stderr : stdout);
-    return *e.what() ? 2 : 0;
+    app.parse(argc, argv);
+    finish(o, given);
+  } catch (const CLI::Error& e) {
+    return cli::exit(app, e);
   } catch (const sim::ScenarioError& e) {
     std::fprintf(stderr, "testbed-board-emu: %s\n", e.what());
     return 2;
