@@ -15,4 +15,4 @@ add_library(sim_recorder sim_recorder.cpp)
 target_link_libraries(sim_recorder PUBLIC sim db build_info)
 
 add_executable(testbed-sim testbed_sim_main.cpp)
-target_link_libraries(testbed-sim PRIVATE sim sim_recorder)
+target_link_libraries(testbed-sim PRIVATE sim sim_recorder cli)

@@ -4,7 +4,6 @@
 
 #include <chrono>
 #include <cmath>
-
 #include <cstdio>
 #include <cstring>
 #include <exception>
@@ -15,6 +14,7 @@
 #include <sstream>
 #include <string>
 
+#include "common/cli.h"
 #include "db/store.h"
 #include "sim/output_estimate.h"
 #include "sim/outputs.h"
@@ -25,17 +25,15 @@
 
 namespace {
 
-constexpr const char* kUsage =
-    "usage: testbed-sim SCENARIO.json --out DIR [--plot] [--db FILE] [--max-output SIZE]\n"
-    "                   [--quiet]\n"
-    "  Runs SCENARIO offline and writes DIR/samples.csv and DIR/summary.json;\n"
-    "  --plot also writes DIR/plot.svg; --db also records the run in the experiment store\n"
-    "  (kind offline), like the server's live runs. --out may be left out with --db.\n"
-    "  Before running it says how much it will write, and refuses (exit 2, nothing written)\n"
-    "  past --max-output SIZE (default 2G; suffixes K, M, G, T, powers of 1000, Ki, Mi, Gi:\n"
-    "  of 1024) or (exit 1) past the free space of the file system it writes to.\n"
-    "  Exit codes: 0 ok, 1 run failed (or too little free space), 2 bad input or over\n"
-    "  --max-output.\n";
+constexpr const char* kFooter =
+    "Runs SCENARIO offline and writes DIR/samples.csv and DIR/summary.json; --plot also\n"
+    "writes DIR/plot.svg; --db also records the run in the experiment store (kind offline),\n"
+    "like the server's live runs. --out may be left out with --db.\n"
+    "Before running it says how much it will write, and refuses (exit 2, nothing written)\n"
+    "past --max-output SIZE (suffixes K, M, G, T, powers of 1000, Ki, Mi, Gi: of 1024) or\n"
+    "(exit 1) past the free space of the file system it writes to.\n"
+    "Exit codes: 0 ok, 1 run failed (or too little free space), 2 bad input or over\n"
+    "--max-output.";
 
 struct Options {
   std::string scenario;
@@ -46,51 +44,34 @@ struct Options {
   bool quiet = false;
 };
 
-int usage_error(const std::string& msg) {
-  std::fprintf(stderr, "testbed-sim: %s\n%s", msg.c_str(), kUsage);
-  return 2;
+void add_options(CLI::App& app, Options& o) {
+  namespace cli = testbed::cli;
+  cli::setup(app, kFooter);
+  app.add_option("scenario", o.scenario, "the scenario file")->type_name("SCENARIO.json");
+  app.add_option("--out", o.out, "the folder of samples.csv, summary.json (and plot.svg)")
+      ->type_name("DIR");
+  app.add_flag("--plot", o.plot, "also writes DIR/plot.svg");
+  app.add_option("--db", o.db, "also records the run in the experiment store")->type_name("FILE");
+  app.add_option_function<std::string>(
+         "--max-output",
+         [&o](const std::string& v) {
+           const auto size = testbed::sim::parse_size(v);
+           if (!size)
+             throw cli::UsageError(
+                 "--max-output: expected a size such as 500M, 10G or 2000000 (got '" + v + "')");
+           o.max_output = *size;
+         },
+         "refuses a run whose outputs would pass SIZE (default 2G)")
+      ->type_name("SIZE");
+  app.add_flag("--quiet", o.quiet, "no estimate and no progress on stderr");
 }
 
-std::optional<Options> parse_args(int argc, char** argv, int& exit_code) {
-  Options o;
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    if (a == "-h" || a == "--help") {
-      std::fputs(kUsage, stdout);
-      exit_code = 0;
-      return std::nullopt;
-    } else if (a == "--out") {
-      if (++i >= argc) return exit_code = usage_error("--out needs a directory"), std::nullopt;
-      o.out = argv[i];
-    } else if (a == "--db") {
-      if (++i >= argc) return exit_code = usage_error("--db needs a file"), std::nullopt;
-      o.db = argv[i];
-    } else if (a == "--max-output") {
-      if (++i >= argc) return exit_code = usage_error("--max-output needs a size"), std::nullopt;
-      const auto size = testbed::sim::parse_size(argv[i]);
-      if (!size)
-        return exit_code = usage_error(std::string("--max-output: expected a size such as 500M, "
-                                                   "10G or 2000000 (got '") +
-                                       argv[i] + "')"),
-               std::nullopt;
-      o.max_output = *size;
-    } else if (a == "--plot") {
-      o.plot = true;
-    } else if (a == "--quiet") {
-      o.quiet = true;
-    } else if (a.starts_with("-")) {
-      return exit_code = usage_error("unknown option '" + a + "'"), std::nullopt;
-    } else if (o.scenario.empty()) {
-      o.scenario = a;
-    } else {
-      return exit_code = usage_error("more than one scenario given ('" + a + "')"), std::nullopt;
-    }
-  }
-  if (o.scenario.empty()) return exit_code = usage_error("no scenario given"), std::nullopt;
-  if (o.out.empty() && o.db.empty())
-    return exit_code = usage_error("--out DIR is required (or --db FILE)"), std::nullopt;
-  if (o.out.empty() && o.plot) return exit_code = usage_error("--plot needs --out DIR"), std::nullopt;
-  return o;
+// The combinations CLI11 does not see.
+void check_options(const Options& o) {
+  namespace cli = testbed::cli;
+  if (o.scenario.empty()) throw cli::UsageError("no scenario given");
+  if (o.out.empty() && o.db.empty()) throw cli::UsageError("--out DIR is required (or --db FILE)");
+  if (o.out.empty() && o.plot) throw cli::UsageError("--plot needs --out DIR");
 }
 
 // On a terminal: a bar, the simulated time and, once a run has gone a second, the wall
@@ -241,9 +222,18 @@ int run(const Options& o) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  int code = 0;
-  const auto opts = parse_args(argc, argv, code);
-  if (!opts) return code;
+  Options o;
+  CLI::App app{
+      "testbed-sim: runs a scenario offline and writes samples.csv, summary.json, plot.svg.",
+      "testbed-sim"};
+  add_options(app, o);
+  try {
+    app.parse(argc, argv);
+    check_options(o);
+  } catch (const CLI::Error& e) {
+    return testbed::cli::exit(app, e);
+  }
+  const Options* opts = &o;
   try {
     return run(*opts);
   } catch (const testbed::sim::ScenarioError& e) {

@@ -180,7 +180,9 @@ TEST_F(SimCli, UsageErrors) {
   const Result r =
       run_sim(kScenarios + "circle_pentagon.json --out " + out.string() + " --frobnicate");
   EXPECT_EQ(r.code, 2);
-  EXPECT_NE(r.err.find("unknown option '--frobnicate'"), std::string::npos) << r.err;
+  EXPECT_EQ(r.err,
+            "testbed-sim: error: The following argument was not expected: --frobnicate\n"
+            "Run with --help for more information.\n");
   const Result missing = run_sim((dir_ / "nope.json").string() + " --out " + out.string());
   EXPECT_EQ(missing.code, 2);
   EXPECT_NE(missing.err.find("nope.json: cannot read file"), std::string::npos) << missing.err;
@@ -250,9 +252,12 @@ TEST_F(SimCli, BadMaxOutputIsAUsageError) {
     const Result r =
         run_sim(kScenarios + "corner_tracking.json --out " + out.string() + " --max-output " + bad);
     EXPECT_EQ(r.code, 2) << bad;
-    EXPECT_EQ(r.err.rfind(std::string("testbed-sim: --max-output: expected a size such as 500M, "
-                                      "10G or 2000000 (got '") + bad + "')\n", 0),
-              0u)
+    EXPECT_EQ(
+        r.err.rfind(std::string("testbed-sim: error: --max-output: expected a size such as 500M, "
+                                "10G or 2000000 (got '") +
+                        bad + "')\n",
+                    0),
+        0u)
         << r.err;
   }
   EXPECT_EQ(run_sim(kScenarios + "corner_tracking.json --out " + out.string() + " --max-output")
