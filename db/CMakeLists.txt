@@ -21,4 +21,4 @@ target_link_libraries(db PUBLIC SQLite::SQLite3 Threads::Threads nlohmann_json::
 
 add_executable(testbed-db testbed_db_main.cpp)
 # sim: `identify --out` checks the robot file it writes with sim::load_robot_file.
-target_link_libraries(testbed-db PRIVATE db sim)
+target_link_libraries(testbed-db PRIVATE db sim cli)

@@ -12,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include "common/cli.h"
 #include "db/export.h"
 #include "db/identify.h"
 #include "db/stats.h"
@@ -24,25 +25,11 @@ namespace {
 using nlohmann::json;
 using namespace testbed::db;
 
-constexpr const char* kUsage =
-    "usage: testbed-db [--db FILE] [--json] COMMAND ...\n"
-    "  list [--limit N] [--offset N]       experiments, newest first\n"
-    "  show ID                             one experiment: metadata, agents, events\n"
-    "  export ID [--agent A] [--format csv|json] [--out FILE]\n"
-    "                                      its samples (CSV columns of testbed-sim's samples.csv)\n"
-    "  stats ID                            per-agent error, settling, torque, latency, loss; min distance\n"
-    "  compare ID1 ID2                     two experiments' stats side by side\n"
-    "  note ID TEXT                        set its notes\n"
-    "  tag ID TAG                          add a tag\n"
-    "  identify ID --agent A [--from T0] [--to T1] [--window S] [--out ROBOT.json]\n"
-    "                                      fit m, eta, J, gamma to its torques, v and omega;\n"
-    "                                      --out writes a robot parameter file\n"
-    "  --db FILE: the store (default testbed.db); --json: machine-readable output.\n"
-    "  Exit codes: 0 ok, 1 not found, 2 bad usage, 3 too little excitation to identify.\n";
+constexpr const char* kFooter =
+    "--db FILE and --json may come before or after the command.\n"
+    "Exit codes: 0 ok, 1 not found, 2 bad usage, 3 too little excitation to identify.";
 
-struct Usage : std::runtime_error {
-  using std::runtime_error::runtime_error;
-};
+using Usage = testbed::cli::UsageError;
 struct NotFound : std::runtime_error {
   using std::runtime_error::runtime_error;
 };
@@ -388,81 +375,168 @@ int cmd_identify(const Store& s, bool as_json, std::int64_t id, const std::strin
   return 0;
 }
 
-}  // namespace
-
-int main(int argc, char** argv) {
+// The command line, as the commands take it.
+struct Args {
   std::string db = "testbed.db", out_path;
   bool as_json = false;
-  std::vector<std::string> args;
+  std::string cmd;
+  std::vector<std::string> args;  // the command's positional arguments, as given
   SampleFilter filter;
   ExportFormat format = ExportFormat::kCsv;
   int limit = 50, offset = 0;
   IdentifyOptions ident;
-  try {
-    for (int i = 1; i < argc; ++i) {
-      const std::string a = argv[i];
-      auto value = [&]() -> std::string {
-        if (i + 1 >= argc) throw Usage(a + " needs a value");
-        return argv[++i];
-      };
-      if (a == "--db") db = value();
-      else if (a == "--json") as_json = true;
-      else if (a == "--agent") filter.agent = value();
-      else if (a == "--out") out_path = value();
-      else if (a == "--from") ident.from = to_number(a, value());
-      else if (a == "--to") ident.to = to_number(a, value());
-      else if (a == "--window") {
-        ident.window = to_number(a, value());
-        if (ident.window <= 0) throw Usage("--window: must be > 0 s");
-      } else if (a == "--format") {
-        const std::string f = value();
-        if (!parse_export_format(f, format)) throw Usage("--format: expected csv or json, got '" + f + "'");
-      } else if (a == "--limit" || a == "--offset") {
-        const std::int64_t v = to_id(value());
-        (a == "--limit" ? limit : offset) = static_cast<int>(std::min<std::int64_t>(v, 1'000'000));
-      } else if (a == "-h" || a == "--help") {
-        std::fputs(kUsage, stdout);
-        return 0;
-      } else if (a.starts_with("--")) throw Usage("unknown option '" + a + "'");
-      else args.push_back(a);
+};
+
+void add_commands(CLI::App& app, Args& a) {
+  testbed::cli::setup(app, kFooter);
+  app.add_option("--db", a.db, "the store")->type_name("FILE")->capture_default_str();
+  app.add_flag("--json", a.as_json, "machine-readable output");
+  app.require_subcommand(0, 1);  // none: said after parsing
+  // A command with positional arguments `names` (each one required).
+  auto command = [&](const std::string& name, const std::string& help,
+                     std::vector<std::string> names) {
+    CLI::App* c = app.add_subcommand(name, help);
+    c->fallthrough();  // --db, --json after the command too
+    c->option_defaults()->multi_option_policy(CLI::MultiOptionPolicy::TakeLast);
+    c->final_callback([&a, name] { a.cmd = name; });
+    a.args.reserve(4);
+    for (const std::string& n : names)
+      c->add_option_function<std::string>(
+           n, [&a](const std::string& v) { a.args.push_back(v); },
+           n == "TEXT"  ? "the notes"
+           : n == "TAG" ? "the tag"
+                        : "an experiment's id")
+          ->type_name("")
+          ->required();
+    return c;
+  };
+  const auto id_check = testbed::cli::check([](const std::string& v) {
+    try {
+      to_id(v);
+    } catch (const Usage& e) {
+      return std::string(e.what());
     }
-    if (args.empty()) throw Usage("no command given");
-    const std::string& cmd = args[0];
-    auto need = [&](std::size_t n) {
-      if (args.size() != n + 1) throw Usage(cmd + ": expected " + std::to_string(n) + " argument" + (n == 1 ? "" : "s"));
+    return std::string();
+  });
+  auto bounded = [](const std::string& flag, int& into) {
+    return [flag, &into](const std::string& v) {
+      try {
+        into = static_cast<int>(std::min<std::int64_t>(to_id(v), 1'000'000));
+      } catch (const Usage& e) {
+        throw Usage(flag + ": " + e.what());
+      }
     };
-    static const std::vector<std::string> known = {"list",    "show", "export", "stats",
-                                                   "compare", "note", "tag",    "identify"};
-    if (std::find(known.begin(), known.end(), cmd) == known.end()) throw Usage("unknown command '" + cmd + "'");
-    if (cmd == "identify") {
-      need(1);
-      to_id(args[1]);
-      if (!filter.agent) throw Usage("identify: --agent A is required");
-      if (ident.from && ident.to && *ident.from > *ident.to)
+  };
+  CLI::App* list = command("list", "experiments, newest first", {});
+  list->add_option_function<std::string>("--limit", bounded("--limit", a.limit),
+                                         "at most N (default 50)")
+      ->type_name("N");
+  list->add_option_function<std::string>("--offset", bounded("--offset", a.offset),
+                                         "after the N newest")
+      ->type_name("N");
+  command("show", "one experiment: metadata, agents, events", {"ID"})
+      ->get_option("ID")
+      ->check(id_check);
+  CLI::App* exp =
+      command("export", "its samples (CSV columns of testbed-sim's samples.csv)", {"ID"});
+  exp->get_option("ID")->check(id_check);
+  command("stats", "per-agent error, settling, torque, latency, loss; min distance", {"ID"})
+      ->get_option("ID")
+      ->check(id_check);
+  CLI::App* cmp = command("compare", "two experiments' stats side by side", {"ID1", "ID2"});
+  cmp->get_option("ID1")->check(id_check);
+  cmp->get_option("ID2")->check(id_check);
+  command("note", "set its notes", {"ID", "TEXT"})->get_option("ID")->check(id_check);
+  command("tag", "add a tag", {"ID", "TAG"})->get_option("ID")->check(id_check);
+  CLI::App* idf = command("identify",
+                          "fit m, eta, J, gamma to its torques, v and omega; --out writes a robot "
+                          "parameter file",
+                          {"ID"});
+  idf->get_option("ID")->check(id_check);
+  for (CLI::App* c : {exp, idf}) {
+    c->add_option_function<std::string>(
+         "--agent", [&a](const std::string& v) { a.filter.agent = v; },
+         c == exp ? "only this agent's samples" : "the agent to fit (required)")
+        ->type_name("A");
+    c->add_option("--out", a.out_path,
+                  c == exp ? "into FILE (default stdout)" : "writes a robot parameter file")
+        ->type_name(c == exp ? "FILE" : "ROBOT.json");
+  }
+  exp->add_option_function<std::string>(
+         "--format",
+         [&a](const std::string& f) {
+           if (!parse_export_format(f, a.format))
+             throw Usage("--format: expected csv or json, got '" + f + "'");
+         },
+         "csv (default) or json")
+      ->type_name("csv|json");
+  idf->add_option_function<std::string>(
+         "--from", [&a](const std::string& v) { a.ident.from = to_number("--from", v); },
+         "from this time of the run [s]")
+      ->type_name("T0");
+  idf->add_option_function<std::string>(
+         "--to", [&a](const std::string& v) { a.ident.to = to_number("--to", v); },
+         "up to this time of the run [s]")
+      ->type_name("T1");
+  idf->add_option_function<std::string>(
+         "--window",
+         [&a](const std::string& v) {
+           a.ident.window = to_number("--window", v);
+           if (a.ident.window <= 0) throw Usage("--window: must be > 0 s");
+         },
+         "the length of one integration window [s] (default 0.2)")
+      ->type_name("S");
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  Args a;
+  CLI::App app{"testbed-db: query the experiment store without the server running.", "testbed-db"};
+  add_commands(app, a);
+  app.allow_extras();  // said below: an unknown command by its name
+  try {
+    app.parse(argc, argv);
+    if (const std::vector<std::string> rest = app.remaining(); !rest.empty()) {
+      if (a.cmd.empty() && !rest[0].starts_with("-"))
+        throw Usage("unknown command '" + rest[0] + "'");
+      throw Usage("The following argument was not expected: " + rest[0]);
+    }
+    if (a.cmd.empty()) throw Usage("no command given");
+    if (a.cmd == "identify") {
+      if (!a.filter.agent) throw Usage("identify: --agent A is required");
+      if (a.ident.from && a.ident.to && *a.ident.from > *a.ident.to)
         throw Usage("identify: --from is after --to");
     }
+  } catch (const CLI::Error& e) {
+    return testbed::cli::exit(app, e);
+  }
+  const std::string& db = a.db;
+  const std::string& cmd = a.cmd;
+  const bool as_json = a.as_json;
+  const std::vector<std::string> args = [&] {
+    std::vector<std::string> v{a.cmd};
+    v.insert(v.end(), a.args.begin(), a.args.end());
+    return v;
+  }();
+  try {
     if (!std::filesystem::exists(db))
       throw NotFound("no store at " + db + " (testbed-server --db or testbed-sim --db create one)");
     const bool writes = cmd == "note" || cmd == "tag";
     Store s = Store::open(db, writes ? Store::Mode::kReadWrite : Store::Mode::kReadOnly);
-    if (cmd == "list") return need(0), cmd_list(s, as_json, limit, offset);
-    if (cmd == "show") return need(1), cmd_show(s, as_json, to_id(args[1]));
-    if (cmd == "export") return need(1), cmd_export(s, to_id(args[1]), filter, format, out_path);
-    if (cmd == "stats") return need(1), cmd_stats(s, as_json, to_id(args[1]));
-    if (cmd == "compare") return need(2), cmd_compare(s, as_json, to_id(args[1]), to_id(args[2]));
+    if (cmd == "list") return cmd_list(s, as_json, a.limit, a.offset);
+    if (cmd == "show") return cmd_show(s, as_json, to_id(args[1]));
+    if (cmd == "export") return cmd_export(s, to_id(args[1]), a.filter, a.format, a.out_path);
+    if (cmd == "stats") return cmd_stats(s, as_json, to_id(args[1]));
+    if (cmd == "compare") return cmd_compare(s, as_json, to_id(args[1]), to_id(args[2]));
     if (cmd == "identify")
-      return cmd_identify(s, as_json, to_id(args[1]), *filter.agent, ident, out_path);
+      return cmd_identify(s, as_json, to_id(args[1]), *a.filter.agent, a.ident, a.out_path);
     if (cmd == "note") {
-      need(2);
       if (!s.set_notes(to_id(args[1]), args[2])) throw NotFound("no experiment " + args[1]);
       return 0;
     }
-    need(2);
     if (!s.add_tag(to_id(args[1]), args[2])) throw NotFound("no experiment " + args[1]);
     return 0;
-  } catch (const Usage& e) {
-    std::fprintf(stderr, "testbed-db: %s\n%s", e.what(), kUsage);
-    return 2;
   } catch (const NotFound& e) {
     std::fprintf(stderr, "testbed-db: %s\n", e.what());
     return 1;

@@ -483,7 +483,8 @@ TEST_F(Identify, CliNotFoundAndBadUsage) {
         "identify 1 --agent a1 --window 0", "identify 1 --agent a1 --to"}) {
     const CliResult r = db(args);
     EXPECT_EQ(r.code, 2) << "'" << args << "': " << r.err;
-    EXPECT_NE(r.err.find("usage:"), std::string::npos) << args;
+    EXPECT_EQ(r.err.rfind("testbed-db: error: ", 0), 0u) << args << ": " << r.err;
+    EXPECT_NE(r.err.find("\nRun with --help for more information.\n"), std::string::npos) << args;
   }
 }
 

@@ -164,7 +164,8 @@ TEST_F(DbCli, BadUsageExitsTwo) {
                            "list --limit -3", "--bogus list", "compare 1"}) {
     const CliResult r = db(args);
     EXPECT_EQ(r.code, 2) << "'" << args << "': " << r.err;
-    EXPECT_NE(r.err.find("usage:"), std::string::npos) << args;
+    EXPECT_EQ(r.err.rfind("testbed-db: error: ", 0), 0u) << args << ": " << r.err;
+    EXPECT_NE(r.err.find("\nRun with --help for more information.\n"), std::string::npos) << args;
   }
   EXPECT_EQ(db("--help").code, 0);
 }
