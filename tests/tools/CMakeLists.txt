@@ -8,4 +8,4 @@ target_include_directories(netem_lib PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(netem_lib PUBLIC Boost::boost Boost::system Threads::Threads nlohmann_json::nlohmann_json)
 
 add_executable(testbed-netem netem/netem_main.cpp)
-target_link_libraries(testbed-netem PRIVATE netem_lib)
+target_link_libraries(testbed-netem PRIVATE netem_lib cli)

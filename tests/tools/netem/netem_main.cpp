@@ -18,6 +18,7 @@
 #include <sstream>
 #include <string>
 
+#include "common/cli.h"
 #include "tests/tools/netem/netem_proxy.h"
 
 namespace {
@@ -26,27 +27,17 @@ namespace asio = boost::asio;
 using asio::ip::udp;
 using namespace testbed::netem;
 
-constexpr const char* kUsage =
-    "usage: testbed-netem --listen 127.0.0.1:PORT --server 127.0.0.1:PORT [--seed N]\n"
-    "                     [--up | --down | --both] [--loss PCT] [--delay MS] [--jitter MS]\n"
-    "                     [--duplicate PCT] [--reorder PCT] [--reorder-gap MS]\n"
-    "                     [--outage START_S:DURATION_S]... [--signal-outage DURATION_S]\n"
-    "                     [--stdin]\n"
-    "  Daemons send to --listen (port 0: a free one, printed on stdout); the proxy forwards\n"
-    "  to --server from one socket per daemon. Loopback addresses only.\n"
-    "  --up / --down / --both choose the direction the options after them set (default both):\n"
-    "  up is daemon -> server, down is server -> daemon.\n"
-    "  --loss, --duplicate, --reorder: percentages; --delay D --jitter J: uniform in D +- J ms;\n"
-    "  --reorder: held back by --reorder-gap ms (default 10) so that later datagrams overtake.\n"
-    "  --outage START_S:DURATION_S: drop everything in that window of seconds since start.\n"
-    "  --signal-outage DURATION_S: SIGUSR1 starts an outage that long, at once.\n"
-    "  --stdin: commands on stdin, one a line: 'outage SECONDS [up|down|both]', 'stats'.\n"
-    "  SIGUSR2 prints the statistics; SIGTERM / SIGINT print them and exit 0.\n"
-    "  Exit codes: 0 stopped by a signal, 1 runtime failure, 2 bad usage.\n";
+constexpr const char* kFooter =
+    "Daemons send to --listen (port 0: a free one, printed on stdout); the proxy forwards\n"
+    "to --server from one socket per daemon. Loopback addresses only.\n"
+    "--up / --down / --both choose the direction the options after them set (default both):\n"
+    "up is daemon -> server, down is server -> daemon. The options take effect in the order\n"
+    "given.\n"
+    "--stdin: commands on stdin, one a line: 'outage SECONDS [up|down|both]', 'stats'.\n"
+    "SIGUSR2 prints the statistics; SIGTERM / SIGINT print them and exit 0.\n"
+    "Exit codes: 0 stopped by a signal, 1 runtime failure, 2 bad usage.";
 
-struct UsageError : std::runtime_error {
-  using std::runtime_error::runtime_error;
-};
+using testbed::cli::UsageError;
 
 struct Options {
   ProxyConfig proxy;
@@ -77,91 +68,114 @@ udp::endpoint endpoint(const std::string& flag, const std::string& v) {
   return {addr, static_cast<unsigned short>(port)};
 }
 
-Options parse(int argc, char** argv) {
-  Options o;
+// What the command line sets, in its order: a direction flag applies to the options after it.
+struct Given {
   bool up = true, down = true, have_listen = false, have_server = false;
-  auto set = [&](auto&& apply) {
-    if (up) apply(o.proxy.up);
-    if (down) apply(o.proxy.down);
+};
+
+void add_options(CLI::App& app, Options& o, Given& g) {
+  testbed::cli::setup(app, kFooter);
+  auto set = [&o, &g](auto&& apply) {
+    if (g.up) apply(o.proxy.up);
+    if (g.down) apply(o.proxy.down);
   };
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    auto value = [&]() -> std::string {
-      if (i + 1 >= argc) throw UsageError(a + " needs a value");
-      return argv[++i];
-    };
-    auto percent = [&]() {
-      const double p = number(a, value());
-      if (p < 0 || p > 100)
-        throw UsageError(a + ": expected a percentage in [0, 100] (got " + argv[i] + ")");
-      return p / 100;
-    };
-    auto millis = [&]() {
-      const double ms = number(a, value());
-      if (ms < 0) throw UsageError(a + ": expected milliseconds >= 0 (got " + argv[i] + ")");
-      return ms / 1e3;
-    };
-    if (a == "--listen")
-      o.proxy.listen = endpoint(a, value()), have_listen = true;
-    else if (a == "--server")
-      o.proxy.server = endpoint(a, value()), have_server = true;
-    else if (a == "--seed") {
-      const double s = number(a, value());
-      if (s < 0 || s != std::floor(s) || s > 9e15)
-        throw UsageError("--seed: expected a whole number >= 0");
-      o.proxy.seed = static_cast<std::uint64_t>(s);
-    } else if (a == "--up")
-      up = true, down = false;
-    else if (a == "--down")
-      up = false, down = true;
-    else if (a == "--both")
-      up = down = true;
-    else if (a == "--loss") {
-      const double p = percent();
-      set([&](Impairment& m) { m.loss = p; });
-    } else if (a == "--duplicate") {
-      const double p = percent();
-      set([&](Impairment& m) { m.duplicate = p; });
-    } else if (a == "--reorder") {
-      const double p = percent();
-      set([&](Impairment& m) { m.reorder = p; });
-    } else if (a == "--delay") {
-      const double s = millis();
-      set([&](Impairment& m) { m.delay = s; });
-    } else if (a == "--jitter") {
-      const double s = millis();
-      set([&](Impairment& m) { m.jitter = s; });
-    } else if (a == "--reorder-gap") {
-      const double s = millis();
-      set([&](Impairment& m) { m.reorder_gap = s; });
-    } else if (a == "--outage") {
-      Outage out;
-      try {
-        out = parse_outage(value());
-      } catch (const std::invalid_argument& e) {
-        throw UsageError(e.what());
-      }
-      if (up) o.proxy.up_outages.push_back(out);
-      if (down) o.proxy.down_outages.push_back(out);
-    } else if (a == "--signal-outage") {
-      const double s = number(a, value());
-      if (s <= 0) throw UsageError("--signal-outage: expected seconds > 0");
-      o.signal_outage = s, o.signal_up = up, o.signal_down = down;
-    } else if (a == "--stdin")
-      o.use_stdin = true;
-    else if (a == "-h" || a == "--help")
-      throw UsageError("");
-    else
-      throw UsageError("unknown option '" + a + "'");
-  }
-  if (!have_listen) throw UsageError("--listen 127.0.0.1:PORT is required");
-  if (!have_server) throw UsageError("--server 127.0.0.1:PORT is required");
+  // An option whose callback runs when it is parsed (the order matters here).
+  auto value = [&app](const std::string& flag, const std::string& help, const std::string& type,
+                      std::function<void(const std::string&)> to) {
+    app.add_option_function<std::string>(flag, std::move(to), help)
+        ->type_name(type)
+        ->trigger_on_parse();
+  };
+  auto direction = [&app, &g](const std::string& flag, const std::string& help, bool up,
+                              bool down) {
+    app.add_flag_callback(
+           flag, [&g, up, down] { g.up = up, g.down = down; }, help)
+        ->trigger_on_parse();
+  };
+  auto percent = [](const std::string& flag, const std::string& v) {
+    const double p = number(flag, v);
+    if (p < 0 || p > 100)
+      throw UsageError(flag + ": expected a percentage in [0, 100] (got " + v + ")");
+    return p / 100;
+  };
+  auto millis = [](const std::string& flag, const std::string& v) {
+    const double ms = number(flag, v);
+    if (ms < 0) throw UsageError(flag + ": expected milliseconds >= 0 (got " + v + ")");
+    return ms / 1e3;
+  };
+  value("--listen", "where daemons send (port 0: a free one, printed on stdout); required",
+        "127.0.0.1:PORT", [&o, &g](const std::string& v) {
+          o.proxy.listen = endpoint("--listen", v), g.have_listen = true;
+        });
+  value("--server", "the server the proxy forwards to; required", "127.0.0.1:PORT",
+        [&o, &g](const std::string& v) {
+          o.proxy.server = endpoint("--server", v), g.have_server = true;
+        });
+  value("--seed", "the seed of the impairments' random draws", "N", [&o](const std::string& v) {
+    const double s = number("--seed", v);
+    if (s < 0 || s != std::floor(s) || s > 9e15)
+      throw UsageError("--seed: expected a whole number >= 0");
+    o.proxy.seed = static_cast<std::uint64_t>(s);
+  });
+  direction("--up", "the options after it set daemon -> server only", true, false);
+  direction("--down", "the options after it set server -> daemon only", false, true);
+  direction("--both", "the options after it set both directions (the default)", true, true);
+  value("--loss", "datagrams dropped [%]", "PCT", [=](const std::string& v) {
+    const double p = percent("--loss", v);
+    set([&](Impairment& m) { m.loss = p; });
+  });
+  value("--delay", "the delay D of --delay D --jitter J: uniform in D +- J ms", "MS",
+        [=](const std::string& v) {
+          const double s = millis("--delay", v);
+          set([&](Impairment& m) { m.delay = s; });
+        });
+  value("--jitter", "the jitter J [ms]", "MS", [=](const std::string& v) {
+    const double s = millis("--jitter", v);
+    set([&](Impairment& m) { m.jitter = s; });
+  });
+  value("--duplicate", "datagrams sent twice [%]", "PCT", [=](const std::string& v) {
+    const double p = percent("--duplicate", v);
+    set([&](Impairment& m) { m.duplicate = p; });
+  });
+  value("--reorder", "datagrams held back by --reorder-gap so that later ones overtake [%]", "PCT",
+        [=](const std::string& v) {
+          const double p = percent("--reorder", v);
+          set([&](Impairment& m) { m.reorder = p; });
+        });
+  value("--reorder-gap", "how long --reorder holds a datagram back (default 10)", "MS",
+        [=](const std::string& v) {
+          const double s = millis("--reorder-gap", v);
+          set([&](Impairment& m) { m.reorder_gap = s; });
+        });
+  value("--outage", "drop everything in that window of seconds since start (repeatable)",
+        "START_S:DURATION_S", [&o, &g](const std::string& v) {
+          Outage out;
+          try {
+            out = parse_outage(v);
+          } catch (const std::invalid_argument& e) {
+            throw UsageError(e.what());
+          }
+          if (g.up) o.proxy.up_outages.push_back(out);
+          if (g.down) o.proxy.down_outages.push_back(out);
+        });
+  value("--signal-outage", "SIGUSR1 starts an outage that long, at once", "DURATION_S",
+        [&o, &g](const std::string& v) {
+          const double s = number("--signal-outage", v);
+          if (s <= 0) throw UsageError("--signal-outage: expected seconds > 0");
+          o.signal_outage = s, o.signal_up = g.up, o.signal_down = g.down;
+        });
+  app.add_flag("--stdin", o.use_stdin, "commands on stdin (below)");
+}
+
+// The whole once parsed.
+void finish(Options& o, const Given& g) {
+  if (!g.have_listen) throw UsageError("--listen 127.0.0.1:PORT is required");
+  if (!g.have_server) throw UsageError("--server 127.0.0.1:PORT is required");
   try {
     o.proxy.validate();
   } catch (const std::invalid_argument& e) {
     throw UsageError(e.what());
   }
-  return o;
 }
 
 void say(const std::string& line) {
@@ -216,12 +230,18 @@ class StdinControl {
 
 int main(int argc, char** argv) {
   Options o;
+  Given given;
+  CLI::App app{
+      "testbed-netem: a UDP impairment proxy between robot daemons and testbed-server "
+      "(loss, delay with jitter, duplication, reordering, outages; per direction, from "
+      "a seed).",
+      "testbed-netem"};
+  add_options(app, o, given);
   try {
-    o = parse(argc, argv);
-  } catch (const UsageError& e) {
-    if (*e.what()) std::fprintf(stderr, "testbed-netem: %s\n", e.what());
-    std::fputs(kUsage, *e.what() ? stderr : stdout);
-    return *e.what() ? 2 : 0;
+    app.parse(argc, argv);
+    finish(o, given);
+  } catch (const CLI::Error& e) {
+    return testbed::cli::exit(app, e);
   }
   asio::io_context io;
   std::optional<NetemProxy> proxy;
