@@ -13,14 +13,16 @@
 // With --floor-us F (the ping-pong floor's p50) the rest is also given in floors.
 #include <algorithm>
 #include <cmath>
-#include <cstdlib>
 #include <cstdio>
+#include <cstdlib>
 #include <iostream>
 #include <iterator>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
+
+#include "common/cli.h"
 
 namespace {
 
@@ -57,18 +59,28 @@ void print(const char* key, double v) { std::printf("%s=%.10g\n", key, v); }
 int main(int argc, char** argv) {
   std::string prefix;
   double period_us = 0, floor_us = 0;
-  bool bad = argc % 2 == 0;
-  for (int i = 1; i + 1 < argc; i += 2) {
-    const std::string a = argv[i];
-    char* end = nullptr;
-    if (a == "--prefix") prefix = argv[i + 1];
-    else if (a == "--period-us") period_us = std::strtod(argv[i + 1], &end), bad |= *end || period_us <= 0;
-    else if (a == "--floor-us") floor_us = std::strtod(argv[i + 1], &end), bad |= *end || floor_us <= 0;
-    else bad = true;
-  }
-  if (prefix.empty() || bad) {
-    std::fprintf(stderr, "usage: bench-roundtrip-summary --prefix P [--period-us T [--floor-us F]] < GET-/api/robots-response\n");
-    return 2;
+  CLI::App app{
+      "bench-roundtrip-summary: the round trips of the robots named P..., from a GET "
+      "/api/robots response on stdin.",
+      "bench-roundtrip-summary"};
+  testbed::cli::setup(app,
+                      "Exit codes: 0 ok, 1 a response that is not the robots' array, 2 bad usage.");
+  app.add_option("--prefix", prefix, "the robots' name prefix (required)")
+      ->type_name("P")
+      ->required();
+  const auto positive =
+      testbed::cli::number_in(std::nextafter(0.0, 1.0), HUGE_VAL, "expected microseconds > 0");
+  app.add_option("--period-us", period_us, "the control period [µs]")
+      ->type_name("T")
+      ->check(positive);
+  app.add_option("--floor-us", floor_us, "the network floor [µs] (with --period-us)")
+      ->type_name("F")
+      ->check(positive);
+  try {
+    app.parse(argc, argv);
+    if (prefix.empty()) throw testbed::cli::UsageError("--prefix: must not be empty");
+  } catch (const CLI::Error& e) {
+    return testbed::cli::exit(app, e);
   }
   const std::string text{std::istreambuf_iterator<char>(std::cin), std::istreambuf_iterator<char>()};
   json robots;

@@ -26,6 +26,7 @@
 #include <thread>
 #include <vector>
 
+#include "common/cli.h"
 #include "db/export.h"
 #include "db/sqlite_util.h"
 #include "db/store.h"
@@ -469,40 +470,36 @@ void export_csv(const Options& o, const TempDir& dir) {
   TempDir::remove_store(path);
 }
 
-int parse_int(const char* flag, const char* v) {
-  char* end = nullptr;
-  const long n = std::strtol(v, &end, 10);
-  if (!*v || *end || n < 1 || n > 100'000'000)
-    throw std::invalid_argument(std::string(flag) + ": expected a positive integer, got '" + v + "'");
-  return static_cast<int>(n);
-}
-
-Options parse(int argc, char** argv) {
-  Options o;
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    if (a == "--help" || a == "-h") {
-      std::printf("usage: bench-store [--reps N] [--samples N] [--export-samples N]\n");
-      std::exit(0);
-    }
-    if (i + 1 >= argc) throw std::invalid_argument("unknown or incomplete argument '" + a + "'");
-    if (a == "--reps") o.reps = parse_int("--reps", argv[++i]);
-    else if (a == "--samples") o.samples = parse_int("--samples", argv[++i]);
-    else if (a == "--export-samples") o.export_samples = parse_int("--export-samples", argv[++i]);
-    else throw std::invalid_argument("unknown argument '" + a + "'");
-  }
-  return o;
+void add_options(CLI::App& app, Options& o) {
+  testbed::cli::setup(app, "Exit codes: 0 ok, 1 a store failed, 2 bad usage.");
+  const auto count = testbed::cli::whole_in(1, 100'000'000);
+  app.add_option("--reps", o.reps, "repetitions (interleaved)")
+      ->type_name("N")
+      ->check(count)
+      ->capture_default_str();
+  app.add_option("--samples", o.samples, "samples ingested per run")
+      ->type_name("N")
+      ->check(count)
+      ->capture_default_str();
+  app.add_option("--export-samples", o.export_samples, "samples exported per run")
+      ->type_name("N")
+      ->check(count)
+      ->capture_default_str();
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
   Options o;
+  CLI::App app{
+      "bench-store: ingest through db::Writer against a bare insert loop, and the CSV "
+      "export.",
+      "bench-store"};
+  add_options(app, o);
   try {
-    o = parse(argc, argv);
-  } catch (const std::invalid_argument& e) {
-    std::fprintf(stderr, "bench-store: %s\n", e.what());
-    return 2;
+    app.parse(argc, argv);
+  } catch (const CLI::Error& e) {
+    return testbed::cli::exit(app, e);
   }
   try {
     const TempDir dir;

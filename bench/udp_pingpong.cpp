@@ -23,6 +23,8 @@
 #include <thread>
 #include <vector>
 
+#include "common/cli.h"
+
 namespace {
 
 constexpr std::size_t kReferenceDatagram = 148;  // 24-byte header + 124-byte body (docs/protocol.md)
@@ -34,35 +36,22 @@ struct Options {
   bool busy_poll = false;  // spin on non-blocking recv instead of sleeping in it
 };
 
-struct UsageError : std::runtime_error {
-  using std::runtime_error::runtime_error;
-};
-
-int to_int(const std::string& flag, const char* v, int lo, int hi) {
-  int out = 0;
-  const char* end = v + std::strlen(v);
-  const auto r = std::from_chars(v, end, out);
-  if (r.ec != std::errc() || r.ptr != end || out < lo || out > hi)
-    throw UsageError(flag + ": expected a whole number in " + std::to_string(lo) + ".." +
-                     std::to_string(hi) + " (got '" + v + "')");
-  return out;
-}
-
-Options parse(int argc, char** argv) {
-  Options o;
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    auto value = [&] {
-      if (i + 1 >= argc) throw UsageError(a + " needs a value");
-      return argv[++i];
-    };
-    if (a == "--round-trips") o.round_trips = to_int(a, value(), 1, 10'000'000);
-    else if (a == "--warmup") o.warmup = to_int(a, value(), 0, 10'000'000);
-    else if (a == "--size") o.size = to_int(a, value(), 1, 1200);
-    else if (a == "--busy-poll") o.busy_poll = true;
-    else throw UsageError("unknown option '" + a + "'");
-  }
-  return o;
+void add_options(CLI::App& app, Options& o) {
+  testbed::cli::setup(
+      app, "Exit codes: 0 ok, 1 no round trip completed or a socket failed, 2 bad usage.");
+  app.add_option("--round-trips", o.round_trips, "round trips measured")
+      ->type_name("N")
+      ->check(testbed::cli::whole_in(1, 10'000'000))
+      ->capture_default_str();
+  app.add_option("--warmup", o.warmup, "round trips before measuring")
+      ->type_name("N")
+      ->check(testbed::cli::whole_in(0, 10'000'000))
+      ->capture_default_str();
+  app.add_option("--size", o.size, "datagram size [bytes]")
+      ->type_name("BYTES")
+      ->check(testbed::cli::whole_in(1, 1200))
+      ->capture_default_str();
+  app.add_flag("--busy-poll", o.busy_poll, "spin on non-blocking recv instead of sleeping in it");
 }
 
 std::int64_t monotonic_ns() {
@@ -168,14 +157,16 @@ double percentile(std::vector<double> v, double p) {
 
 int main(int argc, char** argv) {
   Options o;
+  CLI::App app{
+      "bench-udp-pingpong: the network floor of the reference-to-state round trip, a "
+      "bare UDP ping-pong between two threads on 127.0.0.1. Prints one JSON line; "
+      "times in µs.",
+      "bench-udp-pingpong"};
+  add_options(app, o);
   try {
-    o = parse(argc, argv);
-  } catch (const UsageError& e) {
-    std::fprintf(stderr,
-                 "bench-udp-pingpong: %s\n"
-                 "usage: bench-udp-pingpong [--round-trips N] [--warmup N] [--size BYTES] [--busy-poll]\n",
-                 e.what());
-    return 2;
+    app.parse(argc, argv);
+  } catch (const CLI::Error& e) {
+    return testbed::cli::exit(app, e);
   }
   Result r;
   try {

@@ -30,6 +30,8 @@
 #include <string_view>
 #include <vector>
 
+#include "common/cli.h"
+
 namespace {
 
 namespace asio = boost::asio;
@@ -144,47 +146,46 @@ struct Options {
   double seconds = 10, warmup = 1;
 };
 
-bool parse_number(const std::string& s, double& out) {
-  const auto r = std::from_chars(s.data(), s.data() + s.size(), out);
-  return r.ec == std::errc() && r.ptr == s.data() + s.size();
-}
-
-bool parse(int argc, char** argv, Options& o) {
-  for (int i = 1; i + 1 < argc; i += 2) {
-    const std::string a = argv[i], v = argv[i + 1];
-    double x = 0;
-    if (a == "--host")
-      o.host = v;
-    else if (a == "--port" && parse_number(v, x) && x >= 1 && x <= 65535)
-      o.port = static_cast<int>(x);
-    else if (a == "--clients" && parse_number(v, x) && x >= 1 && x <= 64)
-      o.clients = static_cast<int>(x);
-    else if (a == "--seconds" && parse_number(v, x) && x > 0 && x <= 3600)
-      o.seconds = x;
-    else if (a == "--warmup" && parse_number(v, x) && x >= 0 && x <= 60)
-      o.warmup = x;
-    else
-      return false;
-  }
-  return argc % 2 == 1 && o.port != 0;
+void add_options(CLI::App& app, Options& o) {
+  namespace cli = testbed::cli;
+  cli::setup(app, "Exit codes: 0 ok, 1 a client failed, 2 bad usage.");
+  app.add_option("--port", o.port, "the server's HTTP port (required)")
+      ->type_name("P")
+      ->check(cli::whole_in(1, 65535))
+      ->required();
+  app.add_option("--host", o.host, "the server's address")->capture_default_str();
+  app.add_option("--clients", o.clients, "WebSocket clients of GET /ws")
+      ->type_name("1..64")
+      ->check(cli::whole_in(1, 64))
+      ->capture_default_str();
+  app.add_option("--seconds", o.seconds, "the counting window [s]")
+      ->type_name("S")
+      ->check(cli::number_in(std::nextafter(0.0, 1.0), 3600, "expected seconds in (0, 3600]"))
+      ->capture_default_str();
+  app.add_option("--warmup", o.warmup, "before the window [s]")
+      ->type_name("S")
+      ->check(cli::number_in(0, 60, "expected seconds in [0, 60]"))
+      ->capture_default_str();
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
   Options o;
-  if (!parse(argc, argv, o)) {
-    std::fputs(
-        "usage: bench-ws-fanout --port P [--host 127.0.0.1] [--clients 1..64] [--seconds S]"
-        " [--warmup S]\n",
-        stderr);
-    return 2;
+  CLI::App app{"bench-ws-fanout: Beast clients of GET /ws counting the snapshots they receive.",
+               "bench-ws-fanout"};
+  add_options(app, o);
+  beast::error_code ec;
+  asio::ip::address host;
+  try {
+    app.parse(argc, argv);
+    host = asio::ip::make_address(o.host, ec);
+    if (ec) throw testbed::cli::UsageError("--host: " + ec.message());
+  } catch (const CLI::Error& e) {
+    return testbed::cli::exit(app, e);
   }
   asio::io_context io;
-  beast::error_code ec;
-  const tcp::endpoint server(asio::ip::make_address(o.host, ec),
-                             static_cast<unsigned short>(o.port));
-  if (ec) return std::fprintf(stderr, "bench-ws-fanout: --host: %s\n", ec.message().c_str()), 2;
+  const tcp::endpoint server(host, static_cast<unsigned short>(o.port));
 
   Window window;
   std::vector<std::shared_ptr<Client>> clients;

@@ -1,5 +1,7 @@
 #include "common/cli.h"
 
+#include <charconv>
+#include <cmath>
 #include <cstdio>
 
 namespace testbed::cli {
@@ -33,6 +35,33 @@ CLI::Validator check(std::function<std::string(const std::string&)> problem,
   return CLI::Validator(
       [problem = std::move(problem)](std::string& value) { return problem(value); },
       std::move(description));
+}
+
+namespace {
+
+template <class T>
+bool parses_within(const std::string& v, T lo, T hi) {
+  T x{};
+  const auto r = std::from_chars(v.data(), v.data() + v.size(), x);
+  return r.ec == std::errc() && r.ptr == v.data() + v.size() && x >= lo && x <= hi;
+}
+
+}  // namespace
+
+CLI::Validator whole_in(long long lo, long long hi, std::string expected) {
+  if (expected.empty())
+    expected = "expected a whole number in " + std::to_string(lo) + ".." + std::to_string(hi);
+  return check([lo, hi, expected](const std::string& v) {
+    return parses_within(v, lo, hi) ? std::string() : expected + " (got '" + v + "')";
+  });
+}
+
+CLI::Validator number_in(double lo, double hi, std::string expected) {
+  return check([lo, hi, expected](const std::string& v) {
+    return parses_within(v, lo, hi) && std::isfinite(std::stod(v))
+               ? std::string()
+               : expected + " (got '" + v + "')";
+  });
 }
 
 }  // namespace testbed::cli

@@ -35,4 +35,13 @@ int exit(const CLI::App& app, const CLI::Error& e);
 CLI::Validator check(std::function<std::string(const std::string&)> problem,
                      std::string description = "");
 
+// A check that the value is, whole, an integer in lo..hi; the message is `expected` (by
+// default "expected a whole number in LO..HI") and " (got 'VALUE')".
+CLI::Validator whole_in(long long lo, long long hi, std::string expected = "");
+
+// A check that the value is, whole, a finite number in [lo, hi] (from_chars: no spaces,
+// no hex); the message is `expected` (e.g. "expected a rate in [1, 100] Hz") and
+// " (got 'VALUE')".
+CLI::Validator number_in(double lo, double hi, std::string expected);
+
 }  // namespace testbed::cli

@@ -38,23 +38,13 @@ struct Options {
   bool quiet = false;
 };
 
-// "" when `v` is a whole number in lo..hi, else the message.
-std::string int_problem(const std::string& v, int lo, int hi) {
+int to_int(const std::string& flag, const std::string& v, int lo, int hi) {
   int out = 0;
   const auto r = std::from_chars(v.data(), v.data() + v.size(), out);
-  if (r.ec == std::errc() && r.ptr == v.data() + v.size() && out >= lo && out <= hi) return "";
-  return "expected a whole number in " + std::to_string(lo) + ".." + std::to_string(hi) +
-         " (got '" + v + "')";
-}
-
-int to_int(const std::string& flag, const std::string& v, int lo, int hi) {
-  if (const std::string problem = int_problem(v, lo, hi); !problem.empty())
-    throw cli::UsageError(flag + ": " + problem);
-  return std::stoi(v);
-}
-
-CLI::Validator whole(int lo, int hi) {
-  return cli::check([lo, hi](const std::string& v) { return int_problem(v, lo, hi); });
+  if (r.ec != std::errc() || r.ptr != v.data() + v.size() || out < lo || out > hi)
+    throw cli::UsageError(flag + ": expected a whole number in " + std::to_string(lo) + ".." +
+                          std::to_string(hi) + " (got '" + v + "')");
+  return out;
 }
 
 void add_options(CLI::App& app, Options& o) {
@@ -70,15 +60,15 @@ void add_options(CLI::App& app, Options& o) {
       ->capture_default_str();
   app.add_option("--control-rate", o.control_rate, "the control loop's rate (1..10000)")
       ->type_name("HZ")
-      ->check(whole(1, 10000))
+      ->check(cli::whole_in(1, 10000))
       ->capture_default_str();
   app.add_option("--report-rate", o.report_rate, "STATE reports per second (1..1000)")
       ->type_name("HZ")
-      ->check(whole(1, 1000))
+      ->check(cli::whole_in(1, 1000))
       ->capture_default_str();
   app.add_option("--fleet", o.fleet, "runs N simulated daemons named P1..PN (1..1000)")
       ->type_name("N")
-      ->check(whole(1, 1000));
+      ->check(cli::whole_in(1, 1000));
   app.add_option("--name-prefix", o.prefix, "the fleet's name prefix")->type_name("P");
   app.add_option("--key", o.key,
                  "the lab key, as the server's (readable by its owner only): every UDP datagram "
@@ -89,7 +79,7 @@ void add_options(CLI::App& app, Options& o) {
                  "--robot HOST:N reaches it even with the server gone; default a free port, "
                  "printed at start (\"UDP port N\")")
       ->type_name("N")
-      ->check(whole(0, 65535));
+      ->check(cli::whole_in(0, 65535));
   app.add_flag("--quiet", o.quiet, "no lifecycle lines on stderr");
 }
 

@@ -71,13 +71,7 @@ void add_options(CLI::App& app, Options& o) {
       ->type_name("FILE");
   app.add_option("--timeout", o.timeout, "give up after S seconds (0.1..60)")
       ->type_name("S")
-      ->check(cli::check([](const std::string& v) {
-        double s = 0;
-        const auto r = std::from_chars(v.data(), v.data() + v.size(), s);
-        if (r.ec == std::errc() && r.ptr == v.data() + v.size() && s >= 0.1 && s <= 60)
-          return std::string();
-        return "expected seconds in [0.1, 60] (got '" + v + "')";
-      }))
+      ->check(cli::number_in(0.1, 60, "expected seconds in [0.1, 60]"))
       ->capture_default_str();
   app.add_flag("--quiet", o.quiet, "no line per robot estopped");
 }

@@ -63,19 +63,9 @@ struct Options {
   int db_max_pages = 0;  // --db-max-pages N (tests, not in the usage): a store full at N pages
 };
 
-// `v` read whole as a T within [lo, hi]; "" when it is, else the message.
-template <class T>
-std::string in_range(const std::string& v, T lo, T hi, const std::string& expected) {
-  T x{};
-  const auto r = std::from_chars(v.data(), v.data() + v.size(), x);
-  if (r.ec == std::errc() && r.ptr == v.data() + v.size() && x >= lo && x <= hi) return "";
-  return expected + " (got '" + v + "')";
-}
-
 void add_options(CLI::App& app, Options& o) {
   cli::setup(app, kFooter);
-  const auto port = cli::check(
-      [](const std::string& v) { return in_range(v, 0, 65535, "expected a port 0..65535"); });
+  const auto port = cli::whole_in(0, 65535, "expected a port 0..65535");
   app.add_option("--bind", o.bind, "the address both sockets bind")
       ->type_name("ADDRESS")
       ->capture_default_str();
@@ -90,10 +80,7 @@ void add_options(CLI::App& app, Options& o) {
   app.add_option("--time-scale", o.time_scale,
                  "runs experiments S times faster than wall time (simulated plants only)")
       ->type_name("S")
-      ->check(cli::check([](const std::string& v) {
-        // (0, 1000]: the smallest double above 0 is the lower bound
-        return in_range(v, std::nextafter(0.0, 1.0), 1000.0, "expected a number in (0, 1000]");
-      }))
+      ->check(cli::number_in(std::nextafter(0.0, 1.0), 1000, "expected a number in (0, 1000]"))
       ->capture_default_str();
   app.add_option("--run", o.run,
                  "creates the experiment and starts it once every daemon it names is connected")
@@ -104,9 +91,7 @@ void add_options(CLI::App& app, Options& o) {
   app.add_option("--ws-rate", o.ws_rate,
                  "snapshots per second on the WebSocket feed GET /ws (1..100)")
       ->type_name("HZ")
-      ->check(cli::check([](const std::string& v) {
-        return in_range(v, 1.0, 100.0, "expected a rate in [1, 100] Hz");
-      }))
+      ->check(cli::number_in(1, 100, "expected a rate in [1, 100] Hz"))
       ->capture_default_str();
   app.add_option("--web", o.web, "the dashboard served at / (default: web/ of the source tree)")
       ->type_name("DIR");
@@ -129,12 +114,16 @@ void add_options(CLI::App& app, Options& o) {
                  "is signed and verified. Without it the server binds only loopback addresses")
       ->type_name("FILE");
   app.add_flag("--quiet", o.quiet, "no progress lines on stderr");
-  app.add_option("--db-max-pages", o.db_max_pages)
-      ->group("")  // tests only: a store full at N pages
-      ->check(cli::check([](const std::string& v) {
-        return in_range(v, 1, std::numeric_limits<int>::max(),
-                        "expected a whole number of pages >= 1");
-      }));
+  // Tests only: a store full at N pages. Hidden, so CLI11 would not name it in a message.
+  app.add_option_function<std::string>(
+         "--db-max-pages",
+         [&o](const std::string& v) {
+           const auto r = std::from_chars(v.data(), v.data() + v.size(), o.db_max_pages);
+           if (r.ec != std::errc() || r.ptr != v.data() + v.size() || o.db_max_pages < 1)
+             throw cli::UsageError("--db-max-pages: expected a whole number of pages >= 1 (got '" +
+                                   v + "')");
+         })
+      ->group("");
 }
 
 // What CLI11 cannot see: --bind an address, and a non-loopback one only with a key.
