@@ -1,7 +1,7 @@
 # protocol: the UDP wire format shared by testbed-server and testbed-robot, and its
 # authentication (HMAC-SHA256, OpenSSL). No IO besides reading the key file.
 find_package(OpenSSL REQUIRED)
-add_library(protocol messages.cpp auth.cpp)
+add_library(protocol messages.cpp auth.cpp sealed_channel.cpp)
 target_include_directories(protocol PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(protocol PUBLIC control)  # robot parameters on the wire (robot_params.h)
 target_link_libraries(protocol PRIVATE OpenSSL::Crypto)

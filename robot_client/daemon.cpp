@@ -69,8 +69,7 @@ RobotDaemon::RobotDaemon(asio::io_context& io, DaemonConfig config, std::unique_
     : io_(io),
       cfg_(std::move(config)),
       drive_(std::move(drive)),
-      auth_(cfg_.key ? std::make_unique<protocol::DatagramAuth>(*cfg_.key, cfg_.replay)
-                     : std::make_unique<protocol::DatagramAuth>()),
+      channel_(std::move(cfg_.key), cfg_.replay),
       socket_(io),
       timer_(io),
       secret_(draw_secret()) {
@@ -97,16 +96,13 @@ void RobotDaemon::log(const std::string& line) const {
 template <class M>
 void RobotDaemon::send(const M& msg) {
   std::array<std::uint8_t, protocol::kMaxDatagram> buf{};
-  protocol::Header h;
-  h.sender = robot_id_.load();
   // Numbered and sent under one lock: the control thread sends too, and a datagram
   // numbered first but sent second reached the server as a gap and a late one.
   const std::lock_guard lock(send_mutex_);
-  h.seq = ++seq_;
-  h.send_time_ns = monotonic_ns();
-  const std::size_t n = auth_->seal(buf, protocol::encode(h, msg, buf), cfg_.wall_clock());
+  const auto sealed = channel_.seal(robot_id_.load(), msg, buf, monotonic_ns(), cfg_.wall_clock());
   boost::system::error_code ec;
-  if (n) socket_.send_to(asio::buffer(buf.data(), n), cfg_.server, 0, ec);
+  if (!sealed.bytes.empty())
+    socket_.send_to(asio::buffer(sealed.bytes.data(), sealed.bytes.size()), cfg_.server, 0, ec);
 }
 
 void RobotDaemon::start() {
@@ -196,8 +192,8 @@ void RobotDaemon::receive() {
 }
 
 std::string RobotDaemon::auth_text() const {
-  const protocol::AuthCounts c = auth_->counts();
-  std::string s = auth_->has_key() ? "(key)" : "(no key)";
+  const protocol::AuthCounts c = channel_.counts();
+  std::string s = channel_.has_key() ? "(key)" : "(no key)";
   for (std::size_t i = 0; i < protocol::kAuthResults; ++i)
     s += std::string(" ") + protocol::to_string(static_cast<protocol::AuthResult>(i)) + " " +
          std::to_string(c.n[i]);
@@ -205,15 +201,14 @@ std::string RobotDaemon::auth_text() const {
 }
 
 bool RobotDaemon::authentic(std::size_t n, std::size_t& payload) {
-  const protocol::Verdict v = auth_->open({rx_.data(), n}, cfg_.wall_clock());
-  payload = v.payload_size;
+  const protocol::SealedChannel::Opened v = channel_.open({rx_.data(), n}, cfg_.wall_clock());
+  payload = v.payload.size();
   if (v.ok()) return true;
-  if (v.result == protocol::AuthResult::kNoKey && !told_no_key_) {
-    told_no_key_ = true;
+  if (!v.first_mismatch) return false;
+  if (v.result == protocol::AuthResult::kNoKey) {
     log("a signed datagram dropped: this daemon has no --key (every signed one is dropped and "
         "counted as no_key)");
-  } else if (v.result == protocol::AuthResult::kUnsigned && !told_unsigned_) {
-    told_unsigned_ = true;
+  } else if (v.result == protocol::AuthResult::kUnsigned) {
     log("an unsigned datagram dropped: this daemon has a --key (every unsigned one is dropped and "
         "counted as unsigned)");
   }
@@ -343,13 +338,11 @@ void RobotDaemon::control_loop() {
   std::array<std::uint8_t, protocol::kMaxDatagram> buf{};
   DriveNote note;
   auto send_to = [&](const protocol::Message& msg, const sockaddr* to, socklen_t to_len) {
-    protocol::Header h;
-    h.sender = robot_id_.load();
     const std::lock_guard lock(send_mutex_);  // held for microseconds, as in send()
-    h.seq = ++seq_;
-    h.send_time_ns = monotonic_ns();
-    const std::size_t n = auth_->seal(buf, protocol::encode(h, msg, buf), cfg_.wall_clock());
-    if (n == 0 || ::sendto(fd, buf.data(), n, MSG_DONTWAIT, to, to_len) < 0)
+    const auto sealed =
+        channel_.seal(robot_id_.load(), msg, buf, monotonic_ns(), cfg_.wall_clock());
+    if (sealed.bytes.empty() ||
+        ::sendto(fd, sealed.bytes.data(), sealed.bytes.size(), MSG_DONTWAIT, to, to_len) < 0)
       ++counters_.reports_dropped;
   };
   auto send_now = [&](const protocol::Message& msg) { send_to(msg, server.data(), server.size()); };

@@ -21,6 +21,7 @@
 
 #include "protocol/auth.h"
 #include "protocol/messages.h"
+#include "protocol/sealed_channel.h"
 #include "robot_client/clock_sync.h"
 #include "robot_client/drive.h"
 #include "robot_client/hello_schedule.h"
@@ -78,7 +79,7 @@ class RobotDaemon {
 
   const DaemonCounters& counters() const { return counters_; }
   // Received datagrams by authentication result (counted before the address check).
-  protocol::AuthCounts auth_counts() const { return auth_->counts(); }
+  protocol::AuthCounts auth_counts() const { return channel_.counts(); }
   bool welcomed() const { return robot_id_.load() != 0; }
   std::uint16_t port() const { return port_; }  // the UDP port bound (ESTOP reaches it here)
 
@@ -91,7 +92,7 @@ class RobotDaemon {
   // An ESTOP from an operator's tool, from any endpoint: the one datagram a daemon takes
   // from anyone but its server (authenticated like every other one when it has a key).
   void on_operator(const protocol::Decoded& d);
-  // Verifies the datagram of n bytes in rx_ (protocol::DatagramAuth::open), logging a key
+  // Verifies the datagram of n bytes in rx_ (protocol::SealedChannel::open), logging a key
   // mismatch once; payload: its header and body.
   bool authentic(std::size_t n, std::size_t& payload);
   std::string auth_text() const;  // the auth counters, for the log
@@ -107,7 +108,8 @@ class RobotDaemon {
   boost::asio::io_context& io_;
   DaemonConfig cfg_;
   std::unique_ptr<Drive> drive_;
-  std::unique_ptr<protocol::DatagramAuth> auth_;  // seal() from both threads, open() network only
+  // seal() from both threads under send_mutex_, open() on the network thread only.
+  protocol::SealedChannel channel_;
   boost::asio::ip::udp::socket socket_;
   boost::asio::steady_timer timer_;
   std::array<std::uint8_t, 2048> rx_{};
@@ -118,8 +120,7 @@ class RobotDaemon {
   SeqlockBox<InputSample> reference_, leader_;  // the newest REFERENCE, LEADER_STATE
   SpscQueue<Command, 64> commands_;
   SpscQueue<OperatorEstop, 16> operator_estops_;
-  std::mutex send_mutex_;  // a datagram's seq and its sendto, from either thread, in order
-  std::uint32_t seq_ = 0;  // under send_mutex_
+  std::mutex send_mutex_;  // a datagram's seq (channel_.seal) and its sendto, in order
   std::atomic<std::uint32_t> robot_id_{0};
   std::atomic<std::int64_t> rtt_ns_{0}, offset_ns_{0};
   std::atomic<bool> running_{false};
@@ -143,7 +144,6 @@ class RobotDaemon {
   InputFilter inputs_seen_;
   std::uint8_t logged_mode_ = 0;
   unsigned logged_note_ = 0, logged_resyncs_ = 0;
-  bool told_unsigned_ = false, told_no_key_ = false;
 
   std::thread control_;
 };

@@ -9,7 +9,6 @@
 #include <boost/asio/ip/udp.hpp>
 #include <charconv>
 #include <cstdio>
-#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
@@ -18,6 +17,7 @@
 #include "protocol/auth.h"
 #include "protocol/clock.h"
 #include "protocol/messages.h"
+#include "protocol/sealed_channel.h"
 
 namespace {
 
@@ -113,10 +113,7 @@ constexpr std::int64_t kResendAnsweredNs = 500'000'000;
 class Estopper {
  public:
   Estopper(asio::io_context& io, std::vector<Target> targets, std::optional<protocol::AuthKey> key)
-      : socket_(io),
-        targets_(std::move(targets)),
-        auth_(key ? std::make_unique<protocol::DatagramAuth>(std::move(*key))
-                  : std::make_unique<protocol::DatagramAuth>()) {
+      : socket_(io), targets_(std::move(targets)), channel_(std::move(key)) {
     socket_.open(udp::v4());
     socket_.bind(udp::endpoint(udp::v4(), 0));
     socket_.non_blocking(true);
@@ -144,19 +141,16 @@ class Estopper {
     }
   }
   const std::vector<Target>& targets() const { return targets_; }
-  protocol::AuthCounts counts() const { return auth_->counts(); }
+  protocol::AuthCounts counts() const { return channel_.counts(); }
 
  private:
   void send(const Target& t) {
     std::array<std::uint8_t, protocol::kMaxDatagram> buf{};
-    protocol::Header h;
-    h.sender = protocol::kOperatorId;
-    h.seq = ++seq_;
-    h.send_time_ns = protocol::monotonic_ns();
-    const std::size_t n =
-        auth_->seal(buf, protocol::encode(h, protocol::Estop{}, buf), protocol::wall_ns());
+    const auto sealed = channel_.seal(protocol::kOperatorId, protocol::Estop{}, buf,
+                                      protocol::monotonic_ns(), protocol::wall_ns());
     boost::system::error_code ec;
-    if (n) socket_.send_to(asio::buffer(buf.data(), n), t.endpoint, 0, ec);
+    if (!sealed.bytes.empty())
+      socket_.send_to(asio::buffer(sealed.bytes.data(), sealed.bytes.size()), t.endpoint, 0, ec);
   }
 
   void receive() {
@@ -165,9 +159,9 @@ class Estopper {
       boost::system::error_code ec;
       const std::size_t n = socket_.receive_from(asio::buffer(rx_), from, 0, ec);
       if (ec) return;  // would block (or an ICMP error of a closed port: try on)
-      const protocol::Verdict v = auth_->open({rx_.data(), n}, protocol::wall_ns());
+      const protocol::SealedChannel::Opened v = channel_.open({rx_.data(), n}, protocol::wall_ns());
       if (!v.ok()) continue;
-      const protocol::Decoded d = protocol::decode({rx_.data(), v.payload_size});
+      const protocol::Decoded d = protocol::decode(v.payload);
       if (!d.ok()) continue;
       for (Target& t : targets_) {
         if (t.done || t.endpoint != from) continue;
@@ -186,8 +180,7 @@ class Estopper {
 
   udp::socket socket_;
   std::vector<Target> targets_;
-  std::unique_ptr<protocol::DatagramAuth> auth_;
-  std::uint32_t seq_ = 0;
+  protocol::SealedChannel channel_;
   std::array<std::uint8_t, 2048> rx_{};
 };
 

@@ -12,11 +12,11 @@ namespace testbed::server {
 namespace asio = boost::asio;
 using asio::ip::udp;
 
-UdpEndpoint::UdpEndpoint(asio::io_context& io, const udp::endpoint& bind, Handler h, UdpAuthConfig auth)
+UdpEndpoint::UdpEndpoint(asio::io_context& io, const udp::endpoint& bind, Handler h,
+                         UdpAuthConfig auth)
     : socket_(io),
       handler_(std::move(h)),
-      auth_(auth.key ? std::make_unique<protocol::DatagramAuth>(std::move(*auth.key), auth.replay)
-                     : std::make_unique<protocol::DatagramAuth>()),
+      channel_(std::move(auth.key), auth.replay),
       wall_clock_(std::move(auth.wall_clock)),
       verbose_(auth.verbose) {
   socket_.open(bind.protocol());
@@ -55,20 +55,19 @@ void UdpEndpoint::receive() {
 
 void UdpEndpoint::on_receive(std::size_t n) {
   const std::int64_t now = protocol::monotonic_ns();
-  const protocol::Verdict v = auth_->open({rx_.data(), n}, wall_clock_());
-  if (v.ok()) return handler_(from_, {rx_.data(), v.payload_size}, now);
+  const protocol::SealedChannel::Opened v = channel_.open({rx_.data(), n}, wall_clock_());
+  if (v.ok()) return handler_(from_, v.payload, now);
   // A key mismatch between the server and a daemon looks like a daemon that never joins:
   // say it once.
+  if (!v.first_mismatch || !verbose_) return;
   auto peer = [&] { return from_.address().to_string() + ":" + std::to_string(from_.port()); };
-  if (v.result == protocol::AuthResult::kNoKey && !told_no_key_ && verbose_) {
-    told_no_key_ = true;
+  if (v.result == protocol::AuthResult::kNoKey) {
     std::fprintf(stderr,
                  "testbed-server: a signed datagram from %s dropped: this server has no --key "
                  "(every signed one is dropped and counted as no_key)\n",
                  peer().c_str());
   }
-  if (v.result == protocol::AuthResult::kUnsigned && !told_unsigned_ && verbose_) {
-    told_unsigned_ = true;
+  if (v.result == protocol::AuthResult::kUnsigned) {
     std::fprintf(stderr,
                  "testbed-server: an unsigned datagram from %s dropped: this server has a --key "
                  "and the sender none (every unsigned one is dropped and counted as unsigned)\n",
@@ -78,16 +77,14 @@ void UdpEndpoint::on_receive(std::size_t n) {
 
 std::uint32_t UdpEndpoint::send(const udp::endpoint& to, const protocol::Message& msg) {
   std::array<std::uint8_t, protocol::kMaxDatagram> buf{};
-  protocol::Header h;
-  h.sender = protocol::kServerId;
-  h.seq = ++seq_;
-  h.send_time_ns = protocol::monotonic_ns();
-  const std::size_t n = auth_->seal(buf, protocol::encode(h, msg, buf), wall_clock_());
+  const auto [bytes, seq] =
+      channel_.seal(protocol::kServerId, msg, buf, protocol::monotonic_ns(), wall_clock_());
   boost::system::error_code ec;
-  if (n) socket_.send_to(asio::buffer(buf.data(), n), to, 0, ec);
-  if (!n || ec) ++send_failures_;
+  if (!bytes.empty()) socket_.send_to(asio::buffer(bytes.data(), bytes.size()), to, 0, ec);
+  if (bytes.empty() || ec)
+    ++send_failures_;
   else ++sent_;
-  return h.seq;
+  return seq;
 }
 
 }  // namespace testbed::server

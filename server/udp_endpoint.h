@@ -15,6 +15,7 @@
 
 #include "protocol/auth.h"
 #include "protocol/messages.h"
+#include "protocol/sealed_channel.h"
 
 namespace testbed::server {
 
@@ -42,20 +43,19 @@ class UdpEndpoint {
   static constexpr int kReceiveBuffer = 8 << 20;
   std::uint64_t sent() const { return sent_; }
   std::uint64_t send_failures() const { return send_failures_; }
-  bool has_key() const { return auth_->has_key(); }
-  protocol::AuthCounts auth_counts() const { return auth_->counts(); }
+  bool has_key() const { return channel_.has_key(); }
+  protocol::AuthCounts auth_counts() const { return channel_.counts(); }
 
  private:
   void receive();
   void on_receive(std::size_t n);
   boost::asio::ip::udp::socket socket_;
   Handler handler_;
-  std::unique_ptr<protocol::DatagramAuth> auth_;
+  protocol::SealedChannel channel_;
   std::function<std::int64_t()> wall_clock_;
-  bool verbose_ = true, told_unsigned_ = false, told_no_key_ = false;
+  bool verbose_ = true;
   std::array<std::uint8_t, 2048> rx_{};
   boost::asio::ip::udp::endpoint from_;
-  std::uint32_t seq_ = 0;
   std::uint16_t port_ = 0;
   int receive_buffer_ = 0;
   std::uint64_t sent_ = 0, send_failures_ = 0;
