@@ -4,7 +4,6 @@
 // (zero torque, mode estopped). With a key, only a signed one counts.
 #include <gtest/gtest.h>
 
-#include <array>
 #include <boost/asio/ip/udp.hpp>
 #include <chrono>
 #include <memory>
@@ -26,8 +25,6 @@ using asio::ip::udp;
 using namespace std::chrono_literals;
 using Bytes = std::vector<std::uint8_t>;
 
-constexpr auto kHangGuard = 10s;  // only there so a broken daemon cannot hang ctest
-
 protocol::AuthKey lab_key() { return {std::vector<std::uint8_t>(32, 0x5a)}; }
 
 Bytes sign(Bytes d) {
@@ -39,36 +36,7 @@ Bytes sign(Bytes d) {
   return d;
 }
 
-// A socket that decodes what it receives (signed or not: the trailer is ignored).
-struct Peer {
-  explicit Peer(asio::io_context& io)
-      : socket(io, udp::endpoint(asio::ip::make_address("127.0.0.1"), 0)) {
-    receive();
-  }
-  void receive() {
-    socket.async_receive_from(
-        asio::buffer(rx), from, [this](boost::system::error_code ec, std::size_t n) {
-          if (ec) return;
-          const protocol::Decoded d = protocol::decode({rx.data(), n});
-          if (!d.ok() && n > protocol::kTrailerSize)
-            got.push_back(protocol::decode({rx.data(), n - protocol::kTrailerSize}));
-          else
-            got.push_back(d);
-          receive();
-        });
-  }
-  template <class M>
-  std::vector<M> all() const {
-    std::vector<M> out;
-    for (const auto& d : got)
-      if (const auto* m = std::get_if<M>(&d.message)) out.push_back(*m);
-    return out;
-  }
-  udp::socket socket;
-  std::array<std::uint8_t, 2048> rx{};
-  udp::endpoint from;
-  std::vector<protocol::Decoded> got;
-};
+using Peer = protocol::UdpPeer;  // the server, or an operator's tool
 
 class DaemonOperatorEstop : public ::testing::Test {
  protected:
@@ -90,13 +58,11 @@ class DaemonOperatorEstop : public ::testing::Test {
   }
   template <class Predicate>
   bool run_until(Predicate done) {
-    const auto deadline = std::chrono::steady_clock::now() + kHangGuard;
-    while (!done() && std::chrono::steady_clock::now() < deadline) io_.run_one_for(10ms);
-    return done();
+    return protocol::run_until(io_, done);
   }
   bool reports(protocol::Mode mode) {
     return run_until([&] {
-      const auto states = server_.all<protocol::State>();
+      const auto states = server_.messages<protocol::State>();
       return !states.empty() && states.back().mode == mode;
     });
   }
@@ -112,15 +78,15 @@ TEST_F(DaemonOperatorEstop, AnEstopFromTheOperatorIsAckedToItAndStopsTheRobot) {
   ASSERT_TRUE(reports(protocol::Mode::kIdle));
   tool_.socket.send_to(
       asio::buffer(protocol::datagram_of(protocol::Estop{}, protocol::kOperatorId, 41)), at_);
-  ASSERT_TRUE(run_until([&] { return !tool_.all<protocol::Ack>().empty(); }))
+  ASSERT_TRUE(run_until([&] { return !tool_.messages<protocol::Ack>().empty(); }))
       << "no ACK to the operator";
-  const protocol::Ack ack = tool_.all<protocol::Ack>().front();
+  const protocol::Ack ack = tool_.messages<protocol::Ack>().front();
   EXPECT_EQ(ack.acked_type, protocol::MsgType::kEstop);
   EXPECT_EQ(ack.acked_seq, 41u);
   EXPECT_EQ(ack.status, protocol::AckStatus::kOk);
   EXPECT_TRUE(reports(protocol::Mode::kEstopped));
   EXPECT_EQ(daemon_->counters().operator_estops.load(), 1u);
-  EXPECT_TRUE(server_.all<protocol::Ack>().empty()) << "the operator's ACK went to the server";
+  EXPECT_TRUE(server_.messages<protocol::Ack>().empty()) << "the operator's ACK went to the server";
 }
 
 TEST_F(DaemonOperatorEstop, OnlyAnEstopIsTakenFromAnotherSender) {
@@ -137,7 +103,7 @@ TEST_F(DaemonOperatorEstop, OnlyAnEstopIsTakenFromAnotherSender) {
   ASSERT_TRUE(run_until([&] { return daemon_->counters().datagrams_in.load() >= before + 3; }));
   EXPECT_EQ(daemon_->counters().rejected.load(), 3u);
   io_.run_for(100ms);
-  EXPECT_TRUE(tool_.all<protocol::Ack>().empty());
+  EXPECT_TRUE(tool_.messages<protocol::Ack>().empty());
   EXPECT_EQ(daemon_->counters().operator_estops.load(), 0u);
   EXPECT_TRUE(reports(protocol::Mode::kIdle));
 }
@@ -151,8 +117,8 @@ TEST_F(DaemonOperatorEstop, WithAKeyOnlyASignedEstopCounts) {
   EXPECT_EQ(daemon_->counters().operator_estops.load(), 0u);
   tool_.socket.send_to(
       asio::buffer(sign(protocol::datagram_of(protocol::Estop{}, protocol::kOperatorId, 6))), at_);
-  ASSERT_TRUE(run_until([&] { return !tool_.all<protocol::Ack>().empty(); }));
-  EXPECT_EQ(tool_.all<protocol::Ack>().front().acked_seq, 6u);
+  ASSERT_TRUE(run_until([&] { return !tool_.messages<protocol::Ack>().empty(); }));
+  EXPECT_EQ(tool_.messages<protocol::Ack>().front().acked_seq, 6u);
   EXPECT_EQ(daemon_->counters().operator_estops.load(), 1u);
 }
 

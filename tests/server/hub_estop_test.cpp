@@ -3,7 +3,6 @@
 // tool gets ESTOP_REPORTs: one at once, one when every daemon has ACKed (or given up).
 #include <gtest/gtest.h>
 
-#include <array>
 #include <boost/asio/ip/udp.hpp>
 #include <chrono>
 #include <memory>
@@ -23,53 +22,25 @@ using asio::ip::udp;
 using namespace std::chrono_literals;
 using Bytes = std::vector<std::uint8_t>;
 
-constexpr auto kHangGuard = 10s;  // only there so a broken hub cannot hang ctest
-
 class HubEstop : public ::testing::Test {
  protected:
-  struct Peer {
-    explicit Peer(asio::io_context& io)
-        : socket(io, udp::endpoint(asio::ip::make_address("127.0.0.1"), 0)) {}
-    udp::socket socket;
-    std::array<std::uint8_t, 2048> rx{};
-    udp::endpoint from;
-    std::vector<protocol::Decoded> got;
-    std::uint32_t id = 0;  // robot id from WELCOME
-  };
+  using Peer = protocol::UdpPeer;  // a daemon, or an operator's tool
 
   void SetUp() override {
     hub_.emplace(io_, HubConfig{.udp = {asio::ip::make_address("127.0.0.1"), 0}, .verbose = false});
     hub_->start();
   }
-  Peer& peer() {
-    peers_.push_back(std::make_unique<Peer>(io_));
-    receive(*peers_.back());
-    return *peers_.back();
-  }
-  void receive(Peer& p) {
-    p.socket.async_receive_from(asio::buffer(p.rx), p.from,
-                                [this, &p](boost::system::error_code ec, std::size_t n) {
-                                  if (ec) return;
-                                  p.got.push_back(protocol::decode({p.rx.data(), n}));
-                                  receive(p);
-                                });
-  }
+  Peer& peer() { return *peers_.emplace_back(std::make_unique<Peer>(io_)); }
   void send(Peer& p, const protocol::Message& m, std::uint32_t sender, std::uint32_t seq) {
-    p.socket.send_to(asio::buffer(protocol::datagram_of(m, sender, seq)),
-                     udp::endpoint(asio::ip::make_address("127.0.0.1"), hub_->udp_port()));
+    p.send(m, sender, seq, udp::endpoint(asio::ip::make_address("127.0.0.1"), hub_->udp_port()));
   }
   template <class Predicate>
   bool run_until(Predicate done) {
-    const auto deadline = std::chrono::steady_clock::now() + kHangGuard;
-    while (!done() && std::chrono::steady_clock::now() < deadline) io_.run_one_for(10ms);
-    return done();
+    return protocol::run_until(io_, done);
   }
   template <class M>
   std::vector<std::pair<protocol::Header, M>> all(const Peer& p) const {
-    std::vector<std::pair<protocol::Header, M>> out;
-    for (const auto& d : p.got)
-      if (const auto* m = std::get_if<M>(&d.message)) out.emplace_back(d.header, *m);
-    return out;
+    return p.all<M>();
   }
   Peer& robot(const std::string& name) {
     Peer& p = peer();
