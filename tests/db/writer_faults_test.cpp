@@ -17,6 +17,7 @@
 #include "db/export.h"
 #include "db/sqlite_util.h"
 #include "db/writer.h"
+#include "tests/db/writer_test_util.h"
 
 namespace testbed::db {
 namespace {
@@ -27,36 +28,10 @@ using nlohmann::json;
 
 constexpr auto kHangGuard = 10s;  // only there so that a broken writer cannot hang ctest
 
-class WriterFaults : public ::testing::Test {
+class WriterFaults : public test::WriterFixture {
  protected:
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() /
-           ("writer_faults_" + std::to_string(::getpid()) + "_" +
-            ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-    path_ = (dir_ / "t.db").string();
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-
-  static ExperimentRecord experiment(std::int64_t id) {
-    ExperimentRecord e;
-    e.id = id;
-    e.name = "w";
-    e.status = "running";
-    e.scenario = "{}";
-    return e;
-  }
-  static SampleRecord sample(std::int64_t exp, int i) {
-    SampleRecord s;
-    s.experiment = exp;
-    s.agent = "a1";
-    s.t = i * 0.01;
-    s.seq = i;
-    s.ex = 1e-3 * i;
-    s.true_x = s.true_y = s.true_theta = 0.5;
-    return s;
-  }
+  static ExperimentRecord experiment(std::int64_t id) { return test::running_experiment(id); }
+  static SampleRecord sample(std::int64_t exp, int i) { return test::small_sample(exp, i); }
   // The "samples" of every `dropped` event of an experiment, summed.
   static std::uint64_t recorded_drops(const Store& s, std::int64_t exp, const std::string& reason = "") {
     std::uint64_t n = 0;
@@ -76,9 +51,6 @@ class WriterFaults : public ::testing::Test {
     const auto n = fs::file_size(path_ + "-wal", ec);
     return ec ? 0 : n;
   }
-
-  fs::path dir_;
-  std::string path_;
 };
 
 // ---------------------------------------------------------------- 13: drops

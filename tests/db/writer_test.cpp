@@ -7,43 +7,18 @@
 #include <filesystem>
 #include <thread>
 
+#include "tests/db/writer_test_util.h"
+
 namespace testbed::db {
 namespace {
 
 namespace fs = std::filesystem;
 using namespace std::chrono_literals;
 
-class WriterTest : public ::testing::Test {
+class WriterTest : public test::WriterFixture {
  protected:
-  void SetUp() override {
-    path_ = (fs::temp_directory_path() /
-             ("writer_test_" + std::to_string(::getpid()) + "_" +
-              ::testing::UnitTest::GetInstance()->current_test_info()->name() + ".db"))
-                .string();
-    cleanup();
-  }
-  void TearDown() override { cleanup(); }
-  void cleanup() {
-    for (const char* suffix : {"", "-wal", "-shm"}) fs::remove(path_ + suffix);
-  }
-  ExperimentRecord experiment(std::int64_t id) {
-    ExperimentRecord e;
-    e.id = id;
-    e.name = "w";
-    e.status = "running";
-    e.scenario = "{}";
-    return e;
-  }
-  SampleRecord sample(std::int64_t exp, int i) {
-    SampleRecord s;
-    s.experiment = exp;
-    s.agent = "a1";
-    s.t = i * 0.01;
-    s.seq = i;
-    s.ex = 1e-3 * i;
-    return s;
-  }
-  std::string path_;
+  static ExperimentRecord experiment(std::int64_t id) { return test::running_experiment(id); }
+  static SampleRecord sample(std::int64_t exp, int i) { return test::small_sample(exp, i); }
 };
 
 TEST_F(WriterTest, EverythingPushedIsCommittedInOrder) {
