@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstdint>
 #include <filesystem>
 #include <string>
@@ -19,9 +20,10 @@ class WriterFixture : public ::testing::Test {
  protected:
   void SetUp() override {
     const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    dir_ = std::filesystem::temp_directory_path() /
-           (std::string("writer_") + info->test_suite_name() + "_" + std::to_string(::getpid()) +
-            "_" + info->name());
+    std::string name = std::string("writer_") + info->test_suite_name() + "_" +
+                       std::to_string(::getpid()) + "_" + info->name();
+    std::replace(name.begin(), name.end(), '/', '_');  // parameterized: "Files/Suite", "Test/0"
+    dir_ = std::filesystem::temp_directory_path() / name;
     std::filesystem::remove_all(dir_);
     std::filesystem::create_directories(dir_);
     path_ = (dir_ / "t.db").string();
