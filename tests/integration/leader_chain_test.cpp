@@ -1,7 +1,7 @@
 // A leader chain live (issue 12.4, docs/control.md Finding 5): testbed-server and
 // `testbed-robot --fleet` on loopback play a chain of agents on a line reference (a1 follows
 // the reference, a(i) follows a(i−1); the scenario of bench/chain.sh and
-// tests/robot_client/leader_chain_harness.h), and its peak |e| stays within the stated
+// tests/robot_client/chain_scenario.h), and its peak |e| stays within the stated
 // tolerance of the offline run (testbed-sim) of the same file. And a robot whose |e| passes
 // the scenario's divergence_bound ends the experiment with a `diverged` event.
 #include <gtest/gtest.h>
@@ -12,6 +12,7 @@
 
 #include "db/store.h"
 #include "tests/integration/harness.h"
+#include "tests/robot_client/chain_scenario.h"
 
 namespace testbed::it {
 namespace {
@@ -19,27 +20,9 @@ namespace {
 using nlohmann::json;
 using namespace std::chrono_literals;
 
-// "a<i>", without operator+ (g++ 12's -Wrestrict false positive on "a" + std::string).
-std::string agent(int i) {
-  std::string s = "a";
-  s += std::to_string(i);
-  return s;
-}
-
+// The chain of tests/robot_client/chain_scenario.h.
 json chain(int n, int control_rate, int log_rate, double duration) {
-  json agents = json::array();
-  for (int i = 1; i <= n; ++i)
-    agents.push_back({{"id", agent(i)},
-                      {"robot", "agent1"},
-                      {"leader", i == 1 ? std::string("reference") : agent(i - 1)},
-                      {"start", {-0.6 * i, i % 2 ? 0.2 : -0.2, 0}},
-                      {"offset", {0.5, 0}}});
-  return {{"name", "chain"},
-          {"duration", duration},
-          {"control_rate", control_rate},
-          {"log_rate", log_rate},
-          {"reference", {{"type", "line"}, {"speed", 0.5}, {"start", {0, 0, 0}}}},
-          {"agents", agents}};
+  return robot::test::chain_scenario_json(n, control_rate, log_rate, duration);
 }
 
 // Peak |e| of testbed-sim's samples.csv for the scenario file.

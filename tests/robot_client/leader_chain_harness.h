@@ -22,35 +22,11 @@
 #include "robot_client/sim_drive.h"
 #include "sim/scenario.h"
 #include "sim/simulator.h"
+#include "tests/robot_client/chain_scenario.h"
 
 namespace testbed::robot::test {
 
-// A chain of n agents on a line reference (0.5 m/s along x from the origin): a1 follows the
-// reference, a(i) follows a(i-1) at offset (0.5, 0), all with agent 1's plant and the paper's
-// gains. Agent i starts at rest at (−0.6 i, ±0.2, 0°), so every link has an error to take out.
-// "a<i>", built without operator+ (g++ 12's -Wrestrict false positive on "a" + std::string).
-inline std::string agent_name(int i) {
-  std::string s = "a";
-  s += std::to_string(i);
-  return s;
-}
-
-inline nlohmann::json chain_scenario_json(int n, int control_rate, int log_rate, double duration) {
-  nlohmann::json agents = nlohmann::json::array();
-  for (int i = 1; i <= n; ++i)
-    agents.push_back({{"id", agent_name(i)},
-                      {"robot", "agent1"},
-                      {"leader", i == 1 ? std::string("reference") : agent_name(i - 1)},
-                      {"start", {-0.6 * i, i % 2 ? 0.2 : -0.2, 0}},
-                      {"offset", {0.5, 0}}});
-  return {{"name", "chain"},
-          {"duration", duration},
-          {"control_rate", control_rate},
-          {"log_rate", log_rate},
-          {"reference", {{"type", "line"}, {"speed", 0.5}, {"start", {0, 0, 0}}}},
-          {"agents", agents}};
-}
-
+// The chain of chain_scenario.h (chain_scenario_json), parsed.
 inline sim::Scenario chain_scenario(int n, int control_rate, int log_rate, double duration) {
   return sim::parse_scenario(chain_scenario_json(n, control_rate, log_rate, duration), "chain");
 }
