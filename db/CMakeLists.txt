@@ -20,4 +20,4 @@ target_link_libraries(db PUBLIC identify SQLite::SQLite3 Threads::Threads nlohma
 
 add_executable(testbed-db testbed_db_main.cpp)
 # scenario: `identify --out` checks the robot file it writes with scenario::load_robot_file.
-target_link_libraries(testbed-db PRIVATE db scenario)
+target_link_libraries(testbed-db PRIVATE db scenario cli)

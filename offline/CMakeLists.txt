@@ -6,4 +6,4 @@ testbed_layer(sim_recorder offline)
 target_link_libraries(sim_recorder PUBLIC sim scenario db build_info)
 
 add_executable(testbed-sim testbed_sim_main.cpp)
-target_link_libraries(testbed-sim PRIVATE sim sim_recorder)
+target_link_libraries(testbed-sim PRIVATE sim sim_recorder cli)

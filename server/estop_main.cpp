@@ -9,14 +9,15 @@
 #include <boost/asio/ip/udp.hpp>
 #include <charconv>
 #include <cstdio>
-#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
 
+#include "common/cli.h"
 #include "protocol/auth.h"
 #include "protocol/clock.h"
 #include "protocol/messages.h"
+#include "protocol/sealed_channel.h"
 
 namespace {
 
@@ -24,25 +25,13 @@ namespace asio = boost::asio;
 using asio::ip::udp;
 using namespace testbed;
 
-constexpr const char* kUsage =
-    "usage: testbed-estop [--server HOST:PORT] [--robot HOST:PORT[,HOST:PORT...]]...\n"
-    "                     [--key FILE] [--timeout S] [--quiet]\n"
-    "  E-STOPs robots without HTTP, over the testbed's UDP protocol.\n"
-    "  --server HOST:PORT: the server's UDP port (default 127.0.0.1:47800 when no --robot is\n"
-    "  given). It E-STOPs every daemon it has, as POST /api/estop does, and reports how many\n"
-    "  acknowledged.\n"
-    "  --robot HOST:PORT: straight to a daemon, at the UDP port it printed at start (\"UDP\n"
-    "  port N\") or was given with testbed-robot --port; works with the server gone.\n"
-    "  Repeatable, or a comma-separated list. With --server too, both are done.\n"
-    "  --key FILE: the lab key, when the lab has one (the server's and daemons' --key): the\n"
-    "  ESTOP is signed and the answers verified. Unsigned, a lab with a key drops it.\n"
-    "  --timeout S: give up after S seconds (0.1..60, default 5).\n"
-    "  Exit codes: 0 every target answered and every robot acknowledged; 1 a target did not\n"
-    "  answer in time, or the server reports robots that did not acknowledge; 2 bad usage.\n";
-
-struct UsageError : std::runtime_error {
-  using std::runtime_error::runtime_error;
-};
+constexpr const char* kFooter =
+    "--server E-STOPs every daemon the server has, as POST /api/estop does, and reports how\n"
+    "many acknowledged; --robot goes straight to a daemon, at the UDP port it printed at\n"
+    "start (\"UDP port N\") or was given with testbed-robot --port, and works with the\n"
+    "server gone. With both, both are done.\n"
+    "Exit codes: 0 every target answered and every robot acknowledged; 1 a target did not\n"
+    "answer in time, or the server reports robots that did not acknowledge; 2 bad usage.";
 
 struct Options {
   std::optional<std::string> server;
@@ -52,42 +41,39 @@ struct Options {
   bool quiet = false;
 };
 
-Options parse(int argc, char** argv) {
-  Options o;
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    auto value = [&]() -> std::string {
-      if (i + 1 >= argc) throw UsageError(a + " needs a value");
-      return argv[++i];
-    };
-    if (a == "--server") {
-      o.server = value();
-    } else if (a == "--robot") {
-      const std::string list = value();
-      for (std::size_t start = 0; start <= list.size();) {
-        const std::size_t comma = std::min(list.find(',', start), list.size());
-        if (comma == start) throw UsageError("--robot: empty HOST:PORT in '" + list + "'");
-        o.robots.push_back(list.substr(start, comma - start));
-        start = comma + 1;
-      }
-    } else if (a == "--key") {
-      o.key = value();
-    } else if (a == "--timeout") {
-      const std::string v = value();
-      const auto r = std::from_chars(v.data(), v.data() + v.size(), o.timeout);
-      if (r.ec != std::errc() || r.ptr != v.data() + v.size() ||
-          !(o.timeout >= 0.1 && o.timeout <= 60))
-        throw UsageError("--timeout: expected seconds in [0.1, 60] (got '" + v + "')");
-    } else if (a == "--quiet") {
-      o.quiet = true;
-    } else if (a == "-h" || a == "--help") {
-      throw UsageError("");
-    } else {
-      throw UsageError("unknown option '" + a + "'");
-    }
-  }
-  if (!o.server && o.robots.empty()) o.server = "127.0.0.1:47800";
-  return o;
+void add_options(CLI::App& app, Options& o) {
+  cli::setup(app, kFooter);
+  app.add_option_function<std::string>(
+         "--server", [&o](const std::string& v) { o.server = v; },
+         "the server's UDP port (default 127.0.0.1:47800 when no --robot is given)")
+      ->type_name("HOST:PORT");
+  app.add_option_function<std::vector<std::string>>(
+         "--robot",
+         [&o](const std::vector<std::string>& lists) {
+           for (const std::string& list : lists)
+             for (std::size_t start = 0; start <= list.size();) {
+               const std::size_t comma = std::min(list.find(',', start), list.size());
+               if (comma == start)
+                 throw cli::UsageError("--robot: empty HOST:PORT in '" + list + "'");
+               o.robots.push_back(list.substr(start, comma - start));
+               start = comma + 1;
+             }
+         },
+         "a daemon's UDP port, straight (works with the server gone); repeatable, or a "
+         "comma-separated list")
+      ->type_name("HOST:PORT[,HOST:PORT...]")
+      ->expected(1)
+      ->allow_extra_args(false)
+      ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll);
+  app.add_option("--key", o.key,
+                 "the lab key, when the lab has one (the server's and daemons' --key): the ESTOP "
+                 "is signed and the answers verified. Unsigned, a lab with a key drops it")
+      ->type_name("FILE");
+  app.add_option("--timeout", o.timeout, "give up after S seconds (0.1..60)")
+      ->type_name("S")
+      ->check(cli::number_in(0.1, 60, "expected seconds in [0.1, 60]"))
+      ->capture_default_str();
+  app.add_flag("--quiet", o.quiet, "no line per robot estopped");
 }
 
 udp::endpoint resolve(asio::io_context& io, const std::string& flag, const std::string& hostport) {
@@ -97,12 +83,13 @@ udp::endpoint resolve(asio::io_context& io, const std::string& flag, const std::
   const auto r = std::from_chars(p, hostport.data() + hostport.size(), port);
   if (colon == std::string::npos || colon == 0 || r.ec != std::errc() ||
       r.ptr != hostport.data() + hostport.size() || port < 1 || port > 65535)
-    throw UsageError(flag + ": expected HOST:PORT with a port 1..65535 (got '" + hostport + "')");
+    throw cli::UsageError(flag + ": expected HOST:PORT with a port 1..65535 (got '" + hostport +
+                          "')");
   udp::resolver res(io);
   boost::system::error_code ec;
   auto results = res.resolve(udp::v4(), hostport.substr(0, colon), std::to_string(port), ec);
   if (ec || results.empty())
-    throw UsageError(flag + ": cannot resolve '" + hostport.substr(0, colon) + "'");
+    throw cli::UsageError(flag + ": cannot resolve '" + hostport.substr(0, colon) + "'");
   return *results.begin();
 }
 
@@ -126,10 +113,7 @@ constexpr std::int64_t kResendAnsweredNs = 500'000'000;
 class Estopper {
  public:
   Estopper(asio::io_context& io, std::vector<Target> targets, std::optional<protocol::AuthKey> key)
-      : socket_(io),
-        targets_(std::move(targets)),
-        auth_(key ? std::make_unique<protocol::DatagramAuth>(std::move(*key))
-                  : std::make_unique<protocol::DatagramAuth>()) {
+      : socket_(io), targets_(std::move(targets)), channel_(std::move(key)) {
     socket_.open(udp::v4());
     socket_.bind(udp::endpoint(udp::v4(), 0));
     socket_.non_blocking(true);
@@ -157,19 +141,16 @@ class Estopper {
     }
   }
   const std::vector<Target>& targets() const { return targets_; }
-  protocol::AuthCounts counts() const { return auth_->counts(); }
+  protocol::AuthCounts counts() const { return channel_.counts(); }
 
  private:
   void send(const Target& t) {
     std::array<std::uint8_t, protocol::kMaxDatagram> buf{};
-    protocol::Header h;
-    h.sender = protocol::kOperatorId;
-    h.seq = ++seq_;
-    h.send_time_ns = protocol::monotonic_ns();
-    const std::size_t n =
-        auth_->seal(buf, protocol::encode(h, protocol::Estop{}, buf), protocol::wall_ns());
+    const auto sealed = channel_.seal(protocol::kOperatorId, protocol::Estop{}, buf,
+                                      protocol::monotonic_ns(), protocol::wall_ns());
     boost::system::error_code ec;
-    if (n) socket_.send_to(asio::buffer(buf.data(), n), t.endpoint, 0, ec);
+    if (!sealed.bytes.empty())
+      socket_.send_to(asio::buffer(sealed.bytes.data(), sealed.bytes.size()), t.endpoint, 0, ec);
   }
 
   void receive() {
@@ -178,9 +159,9 @@ class Estopper {
       boost::system::error_code ec;
       const std::size_t n = socket_.receive_from(asio::buffer(rx_), from, 0, ec);
       if (ec) return;  // would block (or an ICMP error of a closed port: try on)
-      const protocol::Verdict v = auth_->open({rx_.data(), n}, protocol::wall_ns());
+      const protocol::SealedChannel::Opened v = channel_.open({rx_.data(), n}, protocol::wall_ns());
       if (!v.ok()) continue;
-      const protocol::Decoded d = protocol::decode({rx_.data(), v.payload_size});
+      const protocol::Decoded d = protocol::decode(v.payload);
       if (!d.ok()) continue;
       for (Target& t : targets_) {
         if (t.done || t.endpoint != from) continue;
@@ -199,8 +180,7 @@ class Estopper {
 
   udp::socket socket_;
   std::vector<Target> targets_;
-  std::unique_ptr<protocol::DatagramAuth> auth_;
-  std::uint32_t seq_ = 0;
+  protocol::SealedChannel channel_;
   std::array<std::uint8_t, 2048> rx_{};
 };
 
@@ -208,21 +188,23 @@ class Estopper {
 
 int main(int argc, char** argv) {
   Options o;
+  CLI::App app{"testbed-estop: E-STOPs robots without HTTP, over the testbed's UDP protocol.",
+               "testbed-estop"};
+  add_options(app, o);
   asio::io_context io;
   std::vector<Target> targets;
   std::optional<protocol::AuthKey> key;
   try {
-    o = parse(argc, argv);
+    app.parse(argc, argv);
+    if (!o.server && o.robots.empty()) o.server = "127.0.0.1:47800";
     if (!o.key.empty()) key = protocol::load_key_file(o.key);
     if (o.server)
       targets.push_back(
           {true, *o.server, resolve(io, "--server", *o.server), false, false, {}, 0, 0});
     for (const std::string& r : o.robots)
       targets.push_back({false, r, resolve(io, "--robot", r), false, false, {}, 0, 0});
-  } catch (const UsageError& e) {
-    if (*e.what()) std::fprintf(stderr, "testbed-estop: %s\n", e.what());
-    std::fputs(kUsage, *e.what() ? stderr : stdout);
-    return *e.what() ? 2 : 0;
+  } catch (const CLI::Error& e) {
+    return cli::exit(app, e);
   } catch (const protocol::KeyFileError& e) {
     std::fprintf(stderr, "testbed-estop: --key: %s\n", e.what());
     return 2;

@@ -50,6 +50,7 @@ testbed_add_tests(identify unit identify)
 testbed_add_tests(tools unit netem_lib)
 # The include checker and the tree against docs/architecture.md (no library: it reads files).
 testbed_add_tests(architecture unit "")
+testbed_add_tests(common unit cli)  # the front ends' argument parsing (common/cli.h)
 if(TARGET protocol)
   testbed_add_tests(protocol unit protocol)
 endif()
