@@ -6,13 +6,12 @@
 #pragma once
 
 #include <fcntl.h>
+#include <gtest/gtest.h>
 #include <signal.h>
 #include <spawn.h>
 #include <sys/types.h>
 #include <sys/wait.h>
 #include <unistd.h>
-
-#include <gtest/gtest.h>
 
 #include <algorithm>
 #include <chrono>
@@ -122,7 +121,8 @@ class Process {
   std::string out() const { return slurp(out_); }
   std::string err() const { return slurp(err_); }
   // Waits (hang guard) until stdout matches `re`; returns the match.
-  std::smatch wait_for_output(const std::regex& re, std::chrono::milliseconds guard = std::chrono::seconds(10)) {
+  std::smatch wait_for_output(const std::regex& re,
+                              std::chrono::milliseconds guard = std::chrono::seconds(10)) {
     const auto end = std::chrono::steady_clock::now() + guard;
     for (;;) {
       static thread_local std::string text;
@@ -149,8 +149,8 @@ class Process {
 
 struct HttpResult {
   int status = 0;
-  nlohmann::json body;       // parsed (discarded if not JSON)
-  std::string text;          // as received
+  nlohmann::json body;  // parsed (discarded if not JSON)
+  std::string text;     // as received
   std::string content_type;
 };
 
@@ -176,7 +176,8 @@ inline bool eventually(const std::function<bool()>& f,
 // A testbed: one server and its daemons, all stopped when it goes.
 class Testbed {
  public:
-  explicit Testbed(const std::string& name) : dir_(fs::temp_directory_path() / ("testbed_it_" + name + "_" + std::to_string(getpid()))) {
+  explicit Testbed(const std::string& name)
+      : dir_(fs::temp_directory_path() / ("testbed_it_" + name + "_" + std::to_string(getpid()))) {
     fs::remove_all(dir_);
     fs::create_directories(dir_);
   }
@@ -196,11 +197,17 @@ class Testbed {
   // daemons look for it); extra args appended. Its token (testbed.token beside the
   // database, or the --token-file given) is read once it has started.
   void start_server(const std::vector<std::string>& extra = {}, unsigned short udp_port = 0) {
-    std::vector<std::string> argv = {bin("testbed-server"), "--udp-port", std::to_string(udp_port), "--http-port", "0",
-                                     "--db", (dir_ / "testbed.db").string()};
+    std::vector<std::string> argv = {bin("testbed-server"),
+                                     "--udp-port",
+                                     std::to_string(udp_port),
+                                     "--http-port",
+                                     "0",
+                                     "--db",
+                                     (dir_ / "testbed.db").string()};
     argv.insert(argv.end(), extra.begin(), extra.end());
     server_ = std::make_unique<Process>(argv, dir_, "server");
-    const std::smatch m = server_->wait_for_output(std::regex(R"(UDP 127\.0\.0\.1:(\d+), HTTP http://127\.0\.0\.1:(\d+)/)"));
+    const std::smatch m = server_->wait_for_output(
+        std::regex(R"(UDP 127\.0\.0\.1:(\d+), HTTP http://127\.0\.0\.1:(\d+)/)"));
     udp_port_ = static_cast<unsigned short>(std::stoi(m[1]));
     http_port_ = static_cast<unsigned short>(std::stoi(m[2]));
     fs::path token_file = dir_ / "testbed.token";
@@ -208,7 +215,8 @@ class Testbed {
       if (extra[i] == "--token-file") token_file = extra[i + 1];
     std::ifstream in(token_file);
     std::getline(in, token_);
-    if (token_.empty()) throw std::runtime_error("the server started without a token in " + token_file.string());
+    if (token_.empty())
+      throw std::runtime_error("the server started without a token in " + token_file.string());
   }
   // A daemon of the server, or of whatever listens on `server_port` (testbed-netem).
   Process& start_daemon(const std::string& name, const std::vector<std::string>& extra = {},
@@ -217,7 +225,8 @@ class Testbed {
     std::vector<std::string> argv = {bin("testbed-robot"), "--name", name, "--server",
                                      "127.0.0.1:" + std::to_string(port)};
     argv.insert(argv.end(), extra.begin(), extra.end());
-    daemons_.push_back(std::make_unique<Process>(argv, dir_, "robot_" + name + "_" + std::to_string(daemons_.size())));
+    daemons_.push_back(std::make_unique<Process>(
+        argv, dir_, "robot_" + name + "_" + std::to_string(daemons_.size())));
     return *daemons_.back();
   }
   Process& server() { return *server_; }
