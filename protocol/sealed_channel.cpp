@@ -18,9 +18,16 @@ SealedChannel::SealedChannel(std::optional<AuthKey> key, ReplayConfig replay)
 SealedChannel::Sealed SealedChannel::seal(std::uint32_t sender, const Message& msg,
                                           std::span<std::uint8_t> buf, std::int64_t now_mono_ns,
                                           std::int64_t now_wall_ns) {
+  return seal_numbered(sender, ++seq_, msg, buf, now_mono_ns, now_wall_ns);
+}
+
+SealedChannel::Sealed SealedChannel::seal_numbered(std::uint32_t sender, std::uint32_t seq,
+                                                   const Message& msg, std::span<std::uint8_t> buf,
+                                                   std::int64_t now_mono_ns,
+                                                   std::int64_t now_wall_ns) {
   Header h;
   h.sender = sender;
-  h.seq = ++seq_;
+  h.seq = seq;
   h.send_time_ns = now_mono_ns;
   const std::size_t n = auth_.seal(buf, encode(h, msg, buf), now_wall_ns);
   return {buf.first(n), h.seq};

@@ -38,6 +38,11 @@ class SealedChannel {
   // lock, so that the datagrams leave in the order of their numbers). Never allocates.
   Sealed seal(std::uint32_t sender, const Message& msg, std::span<std::uint8_t> buf,
               std::int64_t now_mono_ns, std::int64_t now_wall_ns);
+  // As seal(), numbered `seq` by the caller (the server's core numbers its own datagrams,
+  // server/outputs.h); this channel's own numbering is left as it is.
+  Sealed seal_numbered(std::uint32_t sender, std::uint32_t seq, const Message& msg,
+                       std::span<std::uint8_t> buf, std::int64_t now_mono_ns,
+                       std::int64_t now_wall_ns);
 
   struct Opened {
     AuthResult result = AuthResult::kMalformed;

@@ -55,8 +55,8 @@ CommandResult ExperimentController::can_create() const {
   return {CommandStatus::kOk, {}};
 }
 
-CommandResult ExperimentController::add_experiment(std::int64_t now, int id, scenario::Scenario sc,
-                                                   bool auto_start) {
+Commanded ExperimentController::add_experiment(std::int64_t now, int id, scenario::Scenario sc,
+                                               bool auto_start) {
   auto e = std::make_unique<Experiment>(id, std::move(sc), cfg_.time_scale, auto_start,
                                         cfg_.wall_clock());
   Experiment& ex = *e;
@@ -68,10 +68,15 @@ CommandResult ExperimentController::add_experiment(std::int64_t now, int id, sce
     active_id_ = id;
     bind_and_assign(now, ex);
   }
-  return {CommandStatus::kCreated, {{"id", id}}};
+  return {{CommandStatus::kCreated, {{"id", id}}}, take()};
 }
 
-CommandResult ExperimentController::start_experiment(std::int64_t now, int id) {
+Commanded ExperimentController::start_experiment(std::int64_t now, int id) {
+  CommandResult r = start(now, id);
+  return {std::move(r), take()};
+}
+
+CommandResult ExperimentController::start(std::int64_t now, int id) {
   Experiment* e = find(id);
   if (!e) return refuse(CommandStatus::kNoSuchExperiment, "no experiment " + std::to_string(id));
   if (e->status() == ExperimentStatus::kRunning) return {CommandStatus::kOk, e->to_json(now)};
@@ -115,19 +120,23 @@ CommandResult ExperimentController::start_experiment(std::int64_t now, int id) {
   return {CommandStatus::kOk, e->to_json(now)};
 }
 
-CommandResult ExperimentController::stop_experiment(std::int64_t now, int id) {
+Commanded ExperimentController::stop_experiment(std::int64_t now, int id) {
   Experiment* e = find(id);
-  if (!e) return refuse(CommandStatus::kNoSuchExperiment, "no experiment " + std::to_string(id));
+  if (!e)
+    return {refuse(CommandStatus::kNoSuchExperiment, "no experiment " + std::to_string(id)), {}};
   if (e->finished())
-    return refuse(CommandStatus::kFinished,
-                  "experiment " + std::to_string(id) + " is already " + to_string(e->status()));
+    return {refuse(CommandStatus::kFinished,
+                   "experiment " + std::to_string(id) + " is already " + to_string(e->status())),
+            {}};
   end(now, *e, ExperimentStatus::kStopped, "request");
-  return {CommandStatus::kOk, e->to_json(now)};
+  CommandResult r{CommandStatus::kOk, e->to_json(now)};
+  return {std::move(r), take()};
 }
 
-void ExperimentController::stop_all(std::int64_t now) {
+Outputs ExperimentController::stop_all(std::int64_t now) {
   for (auto& [id, e] : experiments_)
     if (!e->finished()) end(now, *e, ExperimentStatus::kStopped, "server shutdown");
+  return take();
 }
 
 }  // namespace testbed::server

@@ -32,9 +32,9 @@ struct ExperimentController::EstopRequest {
   std::int64_t finished_ns = 0;  // 0 while its round runs
 };
 
-CommandResult ExperimentController::estop(std::int64_t now, const std::string& source) {
+Commanded ExperimentController::estop(std::int64_t now, const std::string& source) {
   const int n = estop_all(now, source, {});
-  return {CommandStatus::kOk, {{"estop", true}, {"robots", n}}};
+  return {{CommandStatus::kOk, {{"estop", true}, {"robots", n}}}, take()};
 }
 
 int ExperimentController::estop_all(std::int64_t now, const std::string& source,
@@ -88,7 +88,7 @@ void ExperimentController::on_estop_request(std::int64_t now, const udp::endpoin
     return r->finished_ns != 0 && now - r->finished_ns > kRequestMemoryNs;
   });
   for (const auto& r : estop_requests_)
-    if (r->from == from) return transport_.send(from, r->report), void();  // a resend: answer again
+    if (r->from == from) return send(from, r->report), void();  // a resend: answer again
   if (estop_requests_.size() >= kRequestsMax) estop_requests_.erase(estop_requests_.begin());
   auto request = std::make_shared<EstopRequest>();
   request->from = from;
@@ -104,11 +104,11 @@ void ExperimentController::on_estop_request(std::int64_t now, const udp::endpoin
     r->report.acked = static_cast<std::uint32_t>(acked);
     r->report.done = 1;
     r->finished_ns = t;
-    transport_.send(r->from, r->report);
+    send(r->from, r->report);
   });
   if (request->report.done == 0) {  // received; under way (a round of no robots is done at once)
     request->report.robots = static_cast<std::uint32_t>(n);
-    transport_.send(from, request->report);
+    send(from, request->report);
   }
 }
 

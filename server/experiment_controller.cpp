@@ -17,14 +17,16 @@ namespace testbed::server {
 using boost::asio::ip::udp;
 using nlohmann::json;
 
-ExperimentController::ExperimentController(ControllerConfig config, Transport& transport,
-                                           Recorder& recorder)
+ExperimentController::ExperimentController(ControllerConfig config, Recorder& recorder)
     : cfg_(std::move(config)),
-      transport_(transport),
       recorder_(recorder),
       registry_(cfg_.max_robots),
-      sender_(transport),
       next_id_(cfg_.first_experiment_id) {}
+
+std::uint32_t ExperimentController::send(const udp::endpoint& to, const protocol::Message& msg) {
+  out_.datagrams.push_back({to, msg, ++last_seq_});
+  return last_seq_;
+}
 
 Experiment* ExperimentController::find(int id) {
   auto it = experiments_.find(id);
@@ -65,36 +67,33 @@ void ExperimentController::event(std::int64_t now, const Experiment* e, const st
     r.detail = detail.is_null() ? "{}" : detail.dump();
     record(std::move(r));
   }
-  if (sink_)
-    sink_({{"type", "event"},
-           {"t_wall", wall},
-           {"experiment", e ? json(e->id()) : json()},
-           {"status", e ? json(to_string(e->status())) : json()},
-           {"t", e ? json(e->time_at(now)) : json()},
-           {"agent", agent.empty() ? json() : json(agent)},
-           {"kind", kind},
-           {"detail", detail.is_null() ? json::object() : detail}});
+  out_.events.push_back({{"type", "event"},
+                         {"t_wall", wall},
+                         {"experiment", e ? json(e->id()) : json()},
+                         {"status", e ? json(to_string(e->status())) : json()},
+                         {"t", e ? json(e->time_at(now)) : json()},
+                         {"agent", agent.empty() ? json() : json(agent)},
+                         {"kind", kind},
+                         {"detail", detail.is_null() ? json::object() : detail}});
 }
 
 // ---------------------------------------------------------------- datagrams
 
-std::optional<ProbeRequest> ExperimentController::on_datagram(std::int64_t now,
-                                                              const udp::endpoint& from,
-                                                              std::span<const std::uint8_t> d) {
-  std::optional<ProbeRequest> probe;
+Outputs ExperimentController::on_datagram(std::int64_t now, const udp::endpoint& from,
+                                          std::span<const std::uint8_t> d) {
   const protocol::Decoded m = protocol::decode(d);
-  if (!m.ok()) return ++rejected_, probe;
+  if (!m.ok()) return ++rejected_, take();
   if (std::holds_alternative<protocol::Estop>(m.message) &&
       m.header.sender == protocol::kOperatorId) {
     on_estop_request(now, from, m.header.seq);  // from testbed-estop (controller_estop.cpp)
-    return probe;
+    return take();
   }
   if (const auto* h = std::get_if<protocol::Hello>(&m.message)) {
-    on_hello(now, *h, from, m.header.seq, OldDaemon::kUnknown, probe);
-    return probe;
+    on_hello(now, *h, from, m.header.seq, OldDaemon::kUnknown, out_.probe);
+    return take();
   }
   RobotLink* link = registry_.by_id(m.header.sender);
-  if (!link || link->endpoint != from) return ++rejected_, probe;  // unknown: it must HELLO
+  if (!link || link->endpoint != from) return ++rejected_, take();  // unknown: it must HELLO
   if (!link->connected) {
     link->connected = true;
     event(now, experiment_of(link->name), link->name, "recovered");
@@ -103,14 +102,14 @@ std::optional<ProbeRequest> ExperimentController::on_datagram(std::int64_t now,
   link->last_seen_ns = now;
   // A copy of a datagram already received is dropped (counted in the link).
   const RobotLink::Arrival arrival = link->arrive(m.header.seq);
-  if (arrival == RobotLink::Arrival::kDuplicate) return probe;
+  if (arrival == RobotLink::Arrival::kDuplicate) return take();
   if (const auto* s = std::get_if<protocol::State>(&m.message))
     on_state(now, *link, m.header.seq, *s, arrival == RobotLink::Arrival::kNewest);
   else if (const auto* a = std::get_if<protocol::Ack>(&m.message))
     sender_.on_ack(now, link->id, *a);
   else if (const auto* p = std::get_if<protocol::Ping>(&m.message))
-    transport_.send(from, protocol::Pong{p->ping_id, m.header.send_time_ns, now});
-  return probe;
+    send(from, protocol::Pong{p->ping_id, m.header.send_time_ns, now});
+  return take();
 }
 
 void ExperimentController::on_hello(std::int64_t now, const protocol::Hello& h,
@@ -127,15 +126,15 @@ void ExperimentController::on_hello(std::int64_t now, const protocol::Hello& h,
     return;
   }
   if (r == RobotRegistry::HelloResult::kNameInUse || r == RobotRegistry::HelloResult::kFull) {
-    transport_.send(from, protocol::Welcome{0, r == RobotRegistry::HelloResult::kFull
-                                                   ? protocol::WelcomeStatus::kFull
-                                                   : protocol::WelcomeStatus::kNameInUse});
+    send(from, protocol::Welcome{0, r == RobotRegistry::HelloResult::kFull
+                                        ? protocol::WelcomeStatus::kFull
+                                        : protocol::WelcomeStatus::kNameInUse});
     return;
   }
   const bool fresh = link->received == 0;  // a new daemon process (or a new link)
   link->last_seen_ns = now;
   link->account(seq);
-  transport_.send(from, protocol::Welcome{link->id, protocol::WelcomeStatus::kOk});
+  send(from, protocol::Welcome{link->id, protocol::WelcomeStatus::kOk});
   if (!fresh) return;  // a repeated HELLO
   event(now, experiment_of(link->name), link->name,
         r == RobotRegistry::HelloResult::kNew ? "joined" : "rejoined",
@@ -150,7 +149,8 @@ void ExperimentController::on_hello(std::int64_t now, const protocol::Hello& h,
   if (r != RobotRegistry::HelloResult::kNew) leader_back(now, link->name);  // kBack, kRestarted
 }
 
-void ExperimentController::on_probe_result(std::int64_t now, const ProbeRequest& req, OldDaemon v) {
+Outputs ExperimentController::on_probe_result(std::int64_t now, const ProbeRequest& req,
+                                              OldDaemon v) {
   const std::string name = req.hello.name.str();
   probing_.erase(name);
   if (const RobotLink* l = registry_.by_name(name); l && l->endpoint != req.old)
@@ -168,6 +168,7 @@ void ExperimentController::on_probe_result(std::int64_t now, const ProbeRequest&
   }
   std::optional<ProbeRequest> again;  // kAlive or kGone: never asks for another probe
   on_hello(now, req.hello, req.from, req.seq, v, again);
+  return take();
 }
 
 void ExperimentController::on_state(std::int64_t now, RobotLink& link, std::uint32_t seq,
@@ -235,7 +236,7 @@ void ExperimentController::relay(std::int64_t now, Experiment& e, const RobotLin
   for (std::size_t i = 0; i < e.agents().size(); ++i) {
     if (e.leader_index(i) != mi || !e.relays_leader(i)) continue;
     if (RobotLink* f = registry_.by_id(e.agents()[i].robot_id()))
-      f->latency.sent(transport_.send(f->endpoint, ls), now);
+      f->latency.sent(send(f->endpoint, ls), now);
   }
 }
 
@@ -246,31 +247,36 @@ void ExperimentController::send_reliable(std::int64_t now, std::uint32_t robot_i
     if (done) done(now, Delivery::kNoAnswer, protocol::AckStatus::kOk);
     return;
   }
-  sender_.send(now, robot_id, link->endpoint, msg, std::move(done));
+  out_.datagrams.push_back(
+      sender_.send(now, robot_id, link->endpoint, msg, ++last_seq_, std::move(done)));
 }
 
 // ---------------------------------------------------------------- housekeeping
 
-void ExperimentController::tick(std::int64_t now) {
+Outputs ExperimentController::tick(std::int64_t now) {
   watch_store(now);
   for (RobotLink* l : registry_.sweep(now)) {
     event(now, experiment_of(l->name), l->name, "lost");
     if (Experiment* e = running(); e && e->agent(l->name)) leader_lost(now, *e, l->name);
   }
-  sender_.poll(now, [this](std::uint32_t id) -> const udp::endpoint* {
+  ReliableSender::Due due = sender_.poll(now, [this](std::uint32_t id) -> const udp::endpoint* {
     const RobotLink* l = registry_.by_id(id);
     return l ? &l->endpoint : nullptr;
   });
+  for (const ReliableSender::Resend& r : due.resends) send(r.to, r.msg);  // each a new seq
+  for (ReliableSender::Done& done : due.gave_up)
+    done(now, Delivery::kNoAnswer, protocol::AckStatus::kOk);
   if (Experiment* e = active()) {
     if (e->status() == ExperimentStatus::kRunning) restore_leaders(now, *e);
     bind_and_assign(now, *e);
     if (e->status() == ExperimentStatus::kCreated && e->auto_start() && e->all_assigned() &&
         store_policy_.recording()) {
-      const CommandResult r = start_experiment(now, e->id());
+      const CommandResult r = start(now, e->id());
       if (!r.ok()) event(now, e, "", "start_failed", r.body);
     }
   }
   finish_overdue_estop(now);
+  return take();
 }
 
 // ---------------------------------------------------------------- assignment
@@ -377,12 +383,15 @@ void ExperimentController::begin(std::int64_t now, Experiment& e) {
   next_stream_ns_ = t0;
 }
 
-void ExperimentController::stream(std::int64_t now) {
+Outputs ExperimentController::stream(std::int64_t now) {
   Experiment* e = running();
-  if (!e || next_stream_ns_ == 0) return;
+  if (!e || next_stream_ns_ == 0) return take();
   const int id = e->id();
   const double t = e->time_at(now);
-  if (t >= e->scenario().duration) return end(now, *e, ExperimentStatus::kFinished, "duration");
+  if (t >= e->scenario().duration) {
+    end(now, *e, ExperimentStatus::kFinished, "duration");
+    return take();
+  }
   const control::ReferenceSample r = e->reference().sample(t);
   const control::LeaderInfo li = control::leader_from_reference(r);
   const protocol::Reference ref{static_cast<std::uint32_t>(id),
@@ -402,12 +411,13 @@ void ExperimentController::stream(std::int64_t now) {
   for (std::size_t i = 0; i < e->agents().size(); ++i) {
     if (!e->streams_reference(i)) continue;
     if (RobotLink* l = registry_.by_id(e->agents()[i].robot_id()))
-      l->latency.sent(transport_.send(l->endpoint, ref), now);
+      l->latency.sent(send(l->endpoint, ref), now);
   }
   // Absolute deadlines: the stream does not drift with the handler's own latency.
   const double period_ns = 1e9 / (e->scenario().stream_rate * e->time_scale());
   const auto k = static_cast<std::int64_t>(std::floor((now - e->start_ns()) / period_ns)) + 1;
   next_stream_ns_ = e->start_ns() + static_cast<std::int64_t>(k * period_ns);
+  return take();
 }
 
 void ExperimentController::end(std::int64_t now, Experiment& e, ExperimentStatus status,

@@ -2,11 +2,12 @@
 // the reference stream, the leader relay, the leader-loss policy, E-STOP rounds, and what
 // all of that records and tells. No clock, no socket, no timer, no thread (as
 // robot_client/robot_agent.h): every entry point takes the monotonic time `now_ns`
-// [ns, protocol::monotonic_ns] and a message or a command; what it decides leaves through
-// the Transport (datagrams, the commands among them resent by its ReliableSender), the
-// Recorder (the store's records) and the event sink (the lifecycle's events). Results are
-// domain outcomes (CommandStatus); the API layer (server/api.*) turns them into HTTP.
-// server/hub.* wires it to the socket and the timers.
+// [ns, protocol::monotonic_ns] and a message or a command, and returns what to emit as a
+// value (server/outputs.h): the datagrams, numbered by the core in one sequence (the
+// commands among them resent by its ReliableSender), the lifecycle's events and an
+// endpoint to probe. The store's records go to the Recorder. Results are domain outcomes
+// (CommandStatus); the API layer (server/api.*) turns them into HTTP. server/hub.* wires
+// it to the socket and the timers and flushes what it returns.
 #pragma once
 
 #include <boost/asio/ip/udp.hpp>
@@ -19,14 +20,15 @@
 #include <set>
 #include <span>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "server/experiment.h"
+#include "server/outputs.h"
 #include "server/recorder.h"
 #include "server/reliable_sender.h"
 #include "server/robot_registry.h"
 #include "server/store_policy.h"
-#include "server/transport.h"
 
 namespace testbed::server {
 
@@ -53,19 +55,17 @@ struct CommandResult {
   bool ok() const { return status == CommandStatus::kOk || status == CommandStatus::kCreated; }
 };
 
+// A command's outcome and what it emits.
+struct Commanded {
+  CommandResult result;
+  Outputs out;
+};
+
 struct ControllerConfig {
   double time_scale = 1;  // experiment seconds per wall second
   std::size_t max_robots = 256;
   int first_experiment_id = 1;                    // ids the controller gives out itself (next_id())
   std::function<double()> wall_clock = unix_now;  // [s since 1970], for records and events
-};
-
-// A HELLO with another secret than its name's: the Hub probes the old daemon's endpoint
-// (server/endpoint_probe.h) and hands the verdict to on_probe_result.
-struct ProbeRequest {
-  protocol::Hello hello;
-  boost::asio::ip::udp::endpoint from, old;
-  std::uint32_t seq = 0;
 };
 
 // START names a t = 0 this far ahead: time for two resends (ReliableSender::kResendNs)
@@ -80,25 +80,20 @@ db::ExperimentRecord catalog_record(const scenario::Scenario& sc, const std::str
 
 class ExperimentController {
  public:
-  using EventSink = std::function<void(const nlohmann::json&)>;
-  ExperimentController(ControllerConfig config, Transport& transport, Recorder& recorder);
-  // Called with every event, {"type": "event", "t_wall", "experiment", "status", "t",
-  // "agent", "kind", "detail"} (docs/api.md).
-  void on_event(EventSink sink) { sink_ = std::move(sink); }
+  ExperimentController(ControllerConfig config, Recorder& recorder);
 
-  // ---- inputs (experiment_controller.cpp)
-  // A datagram (header and body) from `from`, received at now_ns. Returns the probe to run
+  // ---- inputs (experiment_controller.cpp); each returns what to emit.
+  // A datagram (header and body) from `from`, received at now_ns; with the probe to run
   // when a HELLO needs one.
-  std::optional<ProbeRequest> on_datagram(std::int64_t now_ns,
-                                          const boost::asio::ip::udp::endpoint& from,
-                                          std::span<const std::uint8_t> datagram);
+  Outputs on_datagram(std::int64_t now_ns, const boost::asio::ip::udp::endpoint& from,
+                      std::span<const std::uint8_t> datagram);
   // What the probe of `r` found.
-  void on_probe_result(std::int64_t now_ns, const ProbeRequest& r, OldDaemon verdict);
+  Outputs on_probe_result(std::int64_t now_ns, const ProbeRequest& r, OldDaemon verdict);
   // Every housekeeping tick (50 ms): the store's health, lost links, resends and give-ups,
   // leaders restored, assignments, an auto-start, an E-STOP round past its time.
-  void tick(std::int64_t now_ns);
+  Outputs tick(std::int64_t now_ns);
   // The next REFERENCE is due at next_stream_ns() (0: none): send it, or end at duration.
-  void stream(std::int64_t now_ns);
+  Outputs stream(std::int64_t now_ns);
   std::int64_t next_stream_ns() const { return next_stream_ns_; }
 
   // ---- commands (controller_commands.cpp)
@@ -108,16 +103,16 @@ class ExperimentController {
   int next_id() { return next_id_++; }
   // Adds experiment `id` (its record already in the catalog) and makes it the active one,
   // unless one started since can_create(): then it waits as an older created one.
-  CommandResult add_experiment(std::int64_t now_ns, int id, scenario::Scenario scenario,
-                               bool auto_start);
-  CommandResult start_experiment(std::int64_t now_ns, int id);
-  CommandResult stop_experiment(std::int64_t now_ns, int id);
+  Commanded add_experiment(std::int64_t now_ns, int id, scenario::Scenario scenario,
+                           bool auto_start);
+  Commanded start_experiment(std::int64_t now_ns, int id);
+  Commanded stop_experiment(std::int64_t now_ns, int id);
   // Stops every unfinished experiment (reason "server shutdown").
-  void stop_all(std::int64_t now_ns);
+  Outputs stop_all(std::int64_t now_ns);
   bool has_experiment(int id) const { return find(id) != nullptr; }
   // E-STOPs every daemon (resent until each ACKs) and stops the active experiment;
   // {"estop": true, "robots": n}. controller_estop.cpp.
-  CommandResult estop(std::int64_t now_ns, const std::string& source = "http");
+  Commanded estop(std::int64_t now_ns, const std::string& source = "http");
   // No command is waiting for its ACK.
   bool idle() const { return sender_.empty(); }
 
@@ -138,6 +133,11 @@ class ExperimentController {
   double wall_now() const { return cfg_.wall_clock(); }
 
  private:
+  // What the entry point under way emits: taken (and cleared) as it returns.
+  Outputs take() { return std::exchange(out_, {}); }
+  // Numbers `msg` (the next of the server's seqs) and emits it to `to`; returns its seq.
+  std::uint32_t send(const boost::asio::ip::udp::endpoint& to, const protocol::Message& msg);
+  CommandResult start(std::int64_t now, int id);  // start_experiment, also from tick()
   void on_hello(std::int64_t now, const protocol::Hello& h,
                 const boost::asio::ip::udp::endpoint& from, std::uint32_t seq, OldDaemon old,
                 std::optional<ProbeRequest>& probe);
@@ -187,9 +187,9 @@ class ExperimentController {
   void finish_overdue_estop(std::int64_t now);  // a round past kEstopRoundNs
 
   ControllerConfig cfg_;
-  Transport& transport_;
   Recorder& recorder_;
-  EventSink sink_;
+  Outputs out_;                 // what the entry point under way emits
+  std::uint32_t last_seq_ = 0;  // the seq of the server's last datagram (the first is 1)
   RobotRegistry registry_;
   ReliableSender sender_;
   std::map<int, std::unique_ptr<Experiment>> experiments_;

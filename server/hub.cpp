@@ -40,14 +40,19 @@ Hub::Hub(asio::io_context& io, HubConfig config)
       core_(ControllerConfig{.time_scale = cfg_.time_scale,
                              .max_robots = cfg_.max_robots,
                              .first_experiment_id = cfg_.first_experiment_id},
-            udp_, *recorder_),
+            *recorder_),
       house_timer_(io),
       stream_timer_(io),
-      shutdown_timer_(io) {
-  core_.on_event([this](const json& e) {
+      shutdown_timer_(io) {}
+
+void Hub::flush(Outputs out) {
+  for (const Outgoing& d : out.datagrams) udp_.send(d);
+  for (const json& e : out.events) {
     log(e);
     if (event_hook_) event_hook_(e);
-  });
+  }
+  if (out.probe) probe(*out.probe);
+  arm_stream();
 }
 
 void Hub::start() {
@@ -79,9 +84,9 @@ json Hub::udp_report() const {
           {"auth", auth}};
 }
 
-void Hub::on_datagram(const udp::endpoint& from, std::span<const std::uint8_t> d, std::int64_t now) {
-  if (const std::optional<ProbeRequest> p = core_.on_datagram(now, from, d)) probe(*p);
-  arm_stream();
+void Hub::on_datagram(const udp::endpoint& from, std::span<const std::uint8_t> d,
+                      std::int64_t now) {
+  flush(core_.on_datagram(now, from, d));
 }
 
 // A HELLO with another secret than the name's: probes the old daemon's endpoint, then
@@ -91,15 +96,13 @@ void Hub::probe(const ProbeRequest& r) {
   auto done = [this, alive = std::weak_ptr<int>(alive_), r, name](OldDaemon v) {
     if (alive.expired()) return;
     probes_.erase(name);
-    core_.on_probe_result(monotonic_ns(), r, v);
-    arm_stream();
+    flush(core_.on_probe_result(monotonic_ns(), r, v));
   };
   probes_[name] = EndpointProbe::start(io_, r.old, std::move(done));
 }
 
 void Hub::housekeeping() {
-  core_.tick(monotonic_ns());
-  arm_stream();
+  flush(core_.tick(monotonic_ns()));
   house_timer_.expires_after(kHousekeeping);
   house_timer_.async_wait([this](const boost::system::error_code& ec) {
     if (!ec) housekeeping();
@@ -115,14 +118,12 @@ void Hub::arm_stream() {
   stream_timer_.async_wait([this](const boost::system::error_code& ec) {
     if (ec) return;
     stream_armed_ns_ = 0;
-    core_.stream(monotonic_ns());
-    arm_stream();
+    flush(core_.stream(monotonic_ns()));
   });
 }
 
 void Hub::shutdown(std::function<void()> done) {
-  core_.stop_all(monotonic_ns());
-  arm_stream();
+  flush(core_.stop_all(monotonic_ns()));
   shutdown_done_ = std::move(done);
   shutdown_deadline_ns_ = monotonic_ns() + kShutdownWaitNs;
   poll_shutdown();
@@ -191,29 +192,30 @@ void Hub::create_experiment(scenario::Scenario sc, bool auto_start, const std::s
   });
 }
 
-void Hub::add_created(std::int64_t id, scenario::Scenario sc, bool auto_start, const Created& done) {
-  const CommandResult r =
+void Hub::add_created(std::int64_t id, scenario::Scenario sc, bool auto_start,
+                      const Created& done) {
+  Commanded c =
       core_.add_experiment(monotonic_ns(), static_cast<int>(id), std::move(sc), auto_start);
-  arm_stream();
-  done(r);
+  flush(std::move(c.out));
+  done(c.result);
 }
 
 CommandResult Hub::start_experiment(int id) {
-  CommandResult r = core_.start_experiment(monotonic_ns(), id);
-  arm_stream();
-  return r;
+  Commanded c = core_.start_experiment(monotonic_ns(), id);
+  flush(std::move(c.out));
+  return c.result;
 }
 
 CommandResult Hub::stop_experiment(int id) {
-  CommandResult r = core_.stop_experiment(monotonic_ns(), id);
-  arm_stream();
-  return r;
+  Commanded c = core_.stop_experiment(monotonic_ns(), id);
+  flush(std::move(c.out));
+  return c.result;
 }
 
 CommandResult Hub::estop(const std::string& source) {
-  CommandResult r = core_.estop(monotonic_ns(), source);
-  arm_stream();
-  return r;
+  Commanded c = core_.estop(monotonic_ns(), source);
+  flush(std::move(c.out));
+  return c.result;
 }
 
 CommandResult Hub::experiment(int id) const { return core_.experiment(monotonic_ns(), id); }

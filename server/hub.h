@@ -1,9 +1,9 @@
 // The server's shared state (cf. Beast chat-multi's shared_state): it only wires. The
-// experiment core (server/experiment_controller.h) decides; the Hub gives it the UDP
-// socket as its Transport, the store's writer as its Recorder, the clock, the
-// housekeeping and stream timers, the endpoint probes, and the catalog insert of a new
-// experiment off the io thread. Everything here runs on the one io_context thread;
-// nothing blocks.
+// experiment core (server/experiment_controller.h) decides and returns what to emit; the
+// Hub flushes that to the UDP socket, the event log and hook, and the endpoint probes, and
+// gives the core the store's writer as its Recorder, the clock, the housekeeping and
+// stream timers, and the catalog insert of a new experiment off the io thread. Everything here runs
+// on the one io_context thread; nothing blocks.
 #pragma once
 
 #include <boost/asio/io_context.hpp>
@@ -30,16 +30,16 @@ struct HubConfig {
   boost::asio::ip::udp::endpoint udp;  // where daemons reach the server
   double time_scale = 1;               // experiment seconds per wall second
   std::size_t max_robots = 256;
-  bool verbose = true;                 // lifecycle lines on stderr
-  db::Writer* store = nullptr;         // where experiments are recorded (none: not recorded)
+  bool verbose = true;          // lifecycle lines on stderr
+  db::Writer* store = nullptr;  // where experiments are recorded (none: not recorded)
   // A connection of its own for creating experiments, which assigns their ids (SQLite's
   // AUTOINCREMENT, one above every id ever used). The insert runs on `workers` when given
   // (else on the calling thread), never on the io thread: the store's busy timeout (5 s,
   // while the writer holds a long transaction) must not stall HELLO, PING and ACK.
   db::Store* catalog = nullptr;
   boost::asio::thread_pool* workers = nullptr;
-  int first_experiment_id = 1;         // without a store
-  UdpAuthConfig auth = {};             // the lab key (--key), or none: loopback only
+  int first_experiment_id = 1;  // without a store
+  UdpAuthConfig auth = {};      // the lab key (--key), or none: loopback only
 };
 
 class Hub {
@@ -92,6 +92,9 @@ class Hub {
   void on_event(std::function<void(const nlohmann::json&)> hook) { event_hook_ = std::move(hook); }
 
  private:
+  // Sends the core's datagrams (in the order of their seqs), then tells its events, then
+  // starts its probe; then arms the stream timer at the core's next deadline.
+  void flush(Outputs out);
   void on_datagram(const boost::asio::ip::udp::endpoint& from, std::span<const std::uint8_t> d,
                    std::int64_t now);
   void probe(const ProbeRequest& r);

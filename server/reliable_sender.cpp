@@ -5,19 +5,20 @@
 
 namespace testbed::server {
 
-void ReliableSender::send(std::int64_t now_ns, std::uint32_t robot,
-                          const boost::asio::ip::udp::endpoint& to, const protocol::Message& msg,
-                          Done done) {
+Outgoing ReliableSender::send(std::int64_t now_ns, std::uint32_t robot,
+                              const boost::asio::ip::udp::endpoint& to,
+                              const protocol::Message& msg, std::uint32_t seq, Done done) {
   Pending p;
   p.robot = robot;
   p.msg = msg;
   p.type = std::visit([](const auto& m) { return std::decay_t<decltype(m)>::kType; }, msg);
   std::erase_if(pending_, [&](const Pending& q) { return q.robot == robot && q.type == p.type; });
-  p.first_seq = transport_.send(to, msg);
+  p.first_seq = seq;
   p.next_ns = now_ns + kResendNs;
   p.tries = 1;
   p.done = std::move(done);
   pending_.push_back(std::move(p));
+  return {to, msg, seq};
 }
 
 bool ReliableSender::on_ack(std::int64_t now_ns, std::uint32_t robot, const protocol::Ack& a) {
@@ -33,24 +34,23 @@ bool ReliableSender::on_ack(std::int64_t now_ns, std::uint32_t robot, const prot
   return false;
 }
 
-void ReliableSender::poll(std::int64_t now_ns, const Locate& locate) {
-  std::vector<Pending> failed;
+ReliableSender::Due ReliableSender::poll(std::int64_t now_ns, const Locate& locate) {
+  Due due;
   for (auto it = pending_.begin(); it != pending_.end();) {
     const boost::asio::ip::udp::endpoint* to = it->next_ns <= now_ns ? locate(it->robot) : nullptr;
     if (to) {
       if (it->tries >= kMaxTries) {
-        failed.push_back(std::move(*it));
+        if (it->done) due.gave_up.push_back(std::move(it->done));
         it = pending_.erase(it);
         continue;
       }
-      transport_.send(*to, it->msg);
+      due.resends.push_back({*to, it->msg});
       ++it->tries;
       it->next_ns = now_ns + kResendNs;
     }
     ++it;
   }
-  for (auto& f : failed)
-    if (f.done) f.done(now_ns, Delivery::kNoAnswer, protocol::AckStatus::kOk);
+  return due;
 }
 
 void ReliableSender::forget(std::uint32_t robot) {

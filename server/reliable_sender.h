@@ -1,7 +1,7 @@
 // Commands resent until their ACK (docs/protocol.md, "Reliability"): ASSIGN, START, STOP,
 // ESTOP. One outstanding command per robot and message type: a newer one replaces it
-// (without telling the older one's caller). No clock, no socket: the caller passes the time
-// in and polls; datagrams go out through a Transport.
+// (without telling the older one's caller). No clock, no socket, no numbering: the caller
+// passes the time in and polls, and numbers and sends what these return.
 #pragma once
 
 #include <boost/asio/ip/udp.hpp>
@@ -10,7 +10,7 @@
 #include <vector>
 
 #include "protocol/messages.h"
-#include "server/transport.h"
+#include "server/outputs.h"
 
 namespace testbed::server {
 
@@ -31,17 +31,25 @@ class ReliableSender {
   // Where robot `id` is now, or nullptr when it is not known (its resends then wait).
   using Locate = std::function<const boost::asio::ip::udp::endpoint*(std::uint32_t id)>;
 
-  explicit ReliableSender(Transport& transport) : transport_(transport) {}
-
-  // Sends `msg` to `robot` at `to` now and keeps it until its ACK.
-  void send(std::int64_t now_ns, std::uint32_t robot, const boost::asio::ip::udp::endpoint& to,
-            const protocol::Message& msg, Done done = {});
+  // Keeps `msg`, sent now to `robot` at `to` numbered `seq`, until its ACK; returns that
+  // datagram, for the caller to send.
+  Outgoing send(std::int64_t now_ns, std::uint32_t robot, const boost::asio::ip::udp::endpoint& to,
+                const protocol::Message& msg, std::uint32_t seq, Done done = {});
   // An ACK from `robot`: completes the command it acknowledges (its type, a seq at or past
   // the first send) and returns true; false for an ACK of nothing outstanding.
   bool on_ack(std::int64_t now_ns, std::uint32_t robot, const protocol::Ack& ack);
-  // Resends what is due at now_ns to where `locate` says; the commands past kMaxTries give
-  // up (their done(kNoAnswer) runs after the resends).
-  void poll(std::int64_t now_ns, const Locate& locate);
+  // What poll() found due: the datagrams to send again (the caller numbers each anew), then
+  // the commands past kMaxTries that gave up, to be told done(kNoAnswer) after the resends.
+  struct Resend {
+    boost::asio::ip::udp::endpoint to;
+    protocol::Message msg;
+  };
+  struct Due {
+    std::vector<Resend> resends;
+    std::vector<Done> gave_up;  // empty callbacks left out
+  };
+  // What is due at now_ns, to where `locate` says; counts those resends as sent.
+  Due poll(std::int64_t now_ns, const Locate& locate);
   // Forgets robot's commands without telling their callers (a daemon that restarted).
   void forget(std::uint32_t robot);
   bool empty() const { return pending_.empty(); }
@@ -57,7 +65,6 @@ class ReliableSender {
     int tries = 0;
     Done done;
   };
-  Transport& transport_;
   std::vector<Pending> pending_;
 };
 

@@ -47,7 +47,8 @@ void UdpEndpoint::close() {
 void UdpEndpoint::receive() {
   socket_.async_receive_from(asio::buffer(rx_), from_,
                              [this](const boost::system::error_code& ec, std::size_t n) {
-                               if (ec == asio::error::operation_aborted || !socket_.is_open()) return;
+                               if (ec == asio::error::operation_aborted || !socket_.is_open())
+                                 return;
                                if (!ec) on_receive(n);
                                receive();
                              });
@@ -75,16 +76,19 @@ void UdpEndpoint::on_receive(std::size_t n) {
   }
 }
 
-std::uint32_t UdpEndpoint::send(const udp::endpoint& to, const protocol::Message& msg) {
+void UdpEndpoint::send(const Outgoing& d) {
   std::array<std::uint8_t, protocol::kMaxDatagram> buf{};
-  const auto [bytes, seq] =
-      channel_.seal(protocol::kServerId, msg, buf, protocol::monotonic_ns(), wall_clock_());
+  const std::span<const std::uint8_t> bytes =
+      channel_
+          .seal_numbered(protocol::kServerId, d.seq, d.msg, buf, protocol::monotonic_ns(),
+                         wall_clock_())
+          .bytes;
   boost::system::error_code ec;
-  if (!bytes.empty()) socket_.send_to(asio::buffer(bytes.data(), bytes.size()), to, 0, ec);
+  if (!bytes.empty()) socket_.send_to(asio::buffer(bytes.data(), bytes.size()), d.to, 0, ec);
   if (bytes.empty() || ec)
     ++send_failures_;
-  else ++sent_;
-  return seq;
+  else
+    ++sent_;
 }
 
 }  // namespace testbed::server

@@ -1,5 +1,6 @@
 // The server's UDP socket: receives datagrams and hands them to one handler; sends
-// without ever blocking (a full socket buffer drops the datagram and counts it). With a
+// without ever blocking (a full socket buffer drops the datagram and counts it), each
+// numbered as the server's core numbered it (server/outputs.h). With a
 // key it signs every datagram it sends and verifies every one it receives: a datagram
 // that fails (protocol/auth.h) is dropped and counted here and never reaches the handler.
 #pragma once
@@ -16,7 +17,7 @@
 #include "protocol/auth.h"
 #include "protocol/messages.h"
 #include "protocol/sealed_channel.h"
-#include "server/transport.h"
+#include "server/outputs.h"
 
 namespace testbed::server {
 
@@ -27,7 +28,7 @@ struct UdpAuthConfig {
   bool verbose = true;  // says once on stderr when datagrams are dropped for a key mismatch
 };
 
-class UdpEndpoint final : public Transport {
+class UdpEndpoint {
  public:
   // `datagram` is the header and body only (a signed datagram's trailer is cut off).
   using Handler = std::function<void(const boost::asio::ip::udp::endpoint& from,
@@ -36,9 +37,9 @@ class UdpEndpoint final : public Transport {
               UdpAuthConfig auth = {});
   void start();
   void close();
-  // Encodes with the server's sender id and the next sequence number; returns that seq.
-  std::uint32_t send(const boost::asio::ip::udp::endpoint& to,
-                     const protocol::Message& msg) override;
+  // Encodes `d.msg` with the server's sender id and d.seq (the core's numbering), seals it
+  // and sends it to d.to.
+  void send(const Outgoing& d);
   std::uint16_t port() const { return port_; }
   // The socket's receive buffer as the kernel granted it [bytes] (kReceiveBuffer asked).
   int receive_buffer() const { return receive_buffer_; }

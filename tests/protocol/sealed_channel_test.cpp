@@ -8,6 +8,7 @@
 
 #include <array>
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <variant>
 #include <vector>
@@ -55,6 +56,17 @@ TEST(SealedChannel, TheDocumentationsPingIsTheseBytesAtSeq42) {
                           0x85, 0x48, 0xcd, 0x55, 0xe0, 0x94, 0x2b, 0x99, 0x5c, 0x29, 0x85, 0xe0,
                           0xb1, 0xd9, 0xbd, 0xe7, 0xb6, 0x3a, 0x70, 0x0c};
   EXPECT_EQ(seal(c, Ping{7}), expected);
+}
+
+// The server's core numbers its own datagrams: sealed with the seq given, the channel's
+// own numbering untouched.
+TEST(SealedChannel, SealNumberedWritesTheGivenSeqAndLeavesTheChannelsOwn) {
+  SealedChannel c(std::nullopt);
+  std::array<std::uint8_t, kMaxDatagram> buf{};
+  const auto s = c.seal_numbered(3, 42, Ping{7}, buf, kMono, kWall);
+  EXPECT_EQ(s.seq, 42u);
+  EXPECT_EQ(Bytes(s.bytes.begin(), s.bytes.end()), encoded(Ping{7}, 42));
+  EXPECT_EQ(seal(c, Ping{7}), encoded(Ping{7}, 1));
 }
 
 TEST(SealedChannel, WithoutAKeyTheBytesAreEncodesAlone) {

@@ -12,7 +12,7 @@ TEST_F(Core, EstopStopsTheRunAndEstopsEveryDaemon) {
   const int id = running();
   join("x9");  // in no experiment: E-STOPped too
   run_for(kStartLeadNs + 200 * kMs);
-  const CommandResult r = core_.estop(now_, "http");
+  const CommandResult r = estop("http");
   ASSERT_EQ(r.status, CommandStatus::kOk);
   EXPECT_EQ(r.body, json({{"estop", true}, {"robots", 3}}));
   for (const char* name : {"a1", "a2", "x9"})
@@ -34,21 +34,21 @@ TEST_F(Core, AnOperatorsUdpEstopIsReportedAtOnceAndWhenEveryDaemonAcked) {
   Daemon& a2 = join("a2");
   Daemon op = daemon("operator");
   feed(op, protocol::Estop{}, protocol::kOperatorId);
-  auto reports = transport_.to<protocol::EstopReport>(op.endpoint);
+  auto reports = sent_.to<protocol::EstopReport>(op.endpoint);
   ASSERT_EQ(reports.size(), 1u);
   EXPECT_EQ(reports[0].second.done, 0);
   EXPECT_EQ(reports[0].second.robots, 2u);
   EXPECT_EQ(reports[0].second.acked_seq, op.seq);
   ack<protocol::Estop>(a1);
-  EXPECT_EQ(transport_.to<protocol::EstopReport>(op.endpoint).size(), 1u);
+  EXPECT_EQ(sent_.to<protocol::EstopReport>(op.endpoint).size(), 1u);
   ack<protocol::Estop>(a2);
-  reports = transport_.to<protocol::EstopReport>(op.endpoint);
+  reports = sent_.to<protocol::EstopReport>(op.endpoint);
   ASSERT_EQ(reports.size(), 2u);
   EXPECT_EQ(reports[1].second.done, 1);
   EXPECT_EQ(reports[1].second.acked, 2u);
   // The request again (its report lost): answered again, no new round.
   feed(op, protocol::Estop{}, protocol::kOperatorId);
-  reports = transport_.to<protocol::EstopReport>(op.endpoint);
+  reports = sent_.to<protocol::EstopReport>(op.endpoint);
   ASSERT_EQ(reports.size(), 3u);
   EXPECT_EQ(reports[2].second.done, 1);
   EXPECT_EQ(count<protocol::Estop>(a1), 1u);
@@ -72,7 +72,7 @@ TEST_F(Core, ADaemonThatNeverAcksEndsTheRoundUnacknowledged) {
   run_for(2 * kS);
   ASSERT_EQ(events("estop_unacknowledged").size(), 1u);
   EXPECT_EQ(events("estop_unacknowledged")[0]["detail"], json({{"robots", 2}, {"acked", 1}}));
-  const auto reports = transport_.to<protocol::EstopReport>(op.endpoint);
+  const auto reports = sent_.to<protocol::EstopReport>(op.endpoint);
   ASSERT_EQ(reports.size(), 2u);
   EXPECT_EQ(reports[1].second.done, 1);
   EXPECT_EQ(reports[1].second.robots, 2u);
@@ -82,7 +82,7 @@ TEST_F(Core, ADaemonThatNeverAcksEndsTheRoundUnacknowledged) {
 TEST_F(Core, AnEstopWithNoDaemonsIsDoneAtOnce) {
   Daemon op = daemon("operator");
   feed(op, protocol::Estop{}, protocol::kOperatorId);
-  const auto reports = transport_.to<protocol::EstopReport>(op.endpoint);
+  const auto reports = sent_.to<protocol::EstopReport>(op.endpoint);
   ASSERT_EQ(reports.size(), 1u);
   EXPECT_EQ(reports[0].second.done, 1);
   EXPECT_EQ(reports[0].second.robots, 0u);

@@ -1,7 +1,7 @@
-// The experiment core (server/experiment_controller.h) on a fake clock, with a Transport
-// that keeps what is sent and a Recorder that keeps what is recorded. Fake daemons are
-// endpoints the test speaks for: it feeds their datagrams in and reads what the core sent
-// them. Nothing here sleeps, binds a socket or reads a clock.
+// The experiment core (server/experiment_controller.h) on a fake clock, keeping what its
+// handlers return (the datagrams and events to emit) and a Recorder that keeps what is
+// recorded. Fake daemons are endpoints the test speaks for: it feeds their datagrams in and
+// reads what the core sent them. Nothing here sleeps, binds a socket or reads a clock.
 #pragma once
 
 #include <gtest/gtest.h>
@@ -12,6 +12,7 @@
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <set>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -27,29 +28,17 @@ using nlohmann::json;
 constexpr std::int64_t kMs = 1'000'000;  // [ns]
 constexpr std::int64_t kS = 1'000 * kMs;
 
-class FakeTransport final : public Transport {
- public:
-  struct Sent {
-    udp::endpoint to;
-    protocol::Message msg;
-    std::uint32_t seq = 0;
-  };
-  std::uint32_t send(const udp::endpoint& to, const protocol::Message& msg) override {
-    sent.push_back({to, msg, ++seq_});
-    return seq_;
-  }
+// Every datagram the core's handlers returned, in order.
+struct SentLog {
   // The messages of type M sent to `to` (in order), with their seqs.
   template <class M>
   std::vector<std::pair<std::uint32_t, M>> to(const udp::endpoint& to) const {
     std::vector<std::pair<std::uint32_t, M>> out;
-    for (const Sent& s : sent)
+    for (const Outgoing& s : sent)
       if (const auto* m = std::get_if<M>(&s.msg); m && s.to == to) out.emplace_back(s.seq, *m);
     return out;
   }
-  std::vector<Sent> sent;
-
- private:
-  std::uint32_t seq_ = 0;
+  std::vector<Outgoing> sent;
 };
 
 class FakeRecorder final : public Recorder {
@@ -87,8 +76,26 @@ inline std::string two_agents(const std::string& leader_loss = "stop", double du
 
 class Core : public ::testing::Test {
  protected:
-  Core() : core_(ControllerConfig{.wall_clock = [] { return 1.7e9; }}, transport_, recorder_) {
-    core_.on_event([this](const json& e) { events_.push_back(e); });
+  Core() : core_(ControllerConfig{.wall_clock = [] { return 1.7e9; }}, recorder_) {}
+
+  // Keeps what a handler returned, as the Hub would flush it.
+  void keep(Outputs out) {
+    for (Outgoing& d : out.datagrams) sent_.sent.push_back(std::move(d));
+    for (json& e : out.events) events_.push_back(std::move(e));
+  }
+  CommandResult keep(Commanded c) {
+    keep(std::move(c.out));
+    return std::move(c.result);
+  }
+  // The core's entry points at now_ (t for stream), keeping what they return.
+  CommandResult start(int id) { return keep(core_.start_experiment(now_, id)); }
+  CommandResult stop(int id) { return keep(core_.stop_experiment(now_, id)); }
+  CommandResult estop(const std::string& source) { return keep(core_.estop(now_, source)); }
+  void stream(std::int64_t t) { keep(core_.stream(t)); }
+  void tick() { keep(core_.tick(now_)); }
+  void probe_result(const ProbeRequest& r, OldDaemon v) { keep(core_.on_probe_result(now_, r, v)); }
+  void datagram(const udp::endpoint& from, std::span<const std::uint8_t> d) {
+    keep(core_.on_datagram(now_, from, d));
   }
 
   Daemon& daemon(const std::string& name) {
@@ -107,7 +114,7 @@ class Core : public ::testing::Test {
     h.params = {27, 1.42, 18.0, 9.47, 0.23, 0.101, 0};
     h.control_rate = 100, h.report_rate = 50;
     feed(d, h, 0);
-    const auto w = transport_.to<protocol::Welcome>(d.endpoint);
+    const auto w = sent_.to<protocol::Welcome>(d.endpoint);
     d.id = w.empty() ? 0 : w.back().second.robot_id;
     return d.id;
   }
@@ -118,18 +125,20 @@ class Core : public ::testing::Test {
   }
   void feed(Daemon& d, const protocol::Message& m, std::optional<std::uint32_t> sender = {}) {
     const auto bytes = protocol::datagram_of(m, sender.value_or(d.id), ++d.seq);
-    probe_ = core_.on_datagram(now_, d.endpoint, bytes);
+    Outputs out = core_.on_datagram(now_, d.endpoint, bytes);
+    probe_ = out.probe;
+    keep(std::move(out));
   }
   // ACKs the newest M the core sent d (with `status`).
   template <class M>
   void ack(Daemon& d, protocol::AckStatus status = protocol::AckStatus::kOk) {
-    const auto sent = transport_.to<M>(d.endpoint);
+    const auto sent = sent_.to<M>(d.endpoint);
     ASSERT_FALSE(sent.empty()) << "nothing of that type sent to " << d.name;
     feed(d, protocol::Ack{M::kType, sent.back().first, status});
   }
   template <class M>
   std::size_t count(const Daemon& d) const {
-    return transport_.to<M>(d.endpoint).size();
+    return sent_.to<M>(d.endpoint).size();
   }
   // A STATE of d in the experiment `id`.
   protocol::State state(int id, protocol::Mode mode, double t, double e = 0.01) const {
@@ -148,16 +157,16 @@ class Core : public ::testing::Test {
   void run_for(std::int64_t ns) {
     const std::int64_t until = now_ + ns;
     while (true) {
-      const std::int64_t stream = core_.next_stream_ns();
-      const std::int64_t next = std::min(next_tick_, stream != 0 ? stream : next_tick_);
+      const std::int64_t due = core_.next_stream_ns();
+      const std::int64_t next = std::min(next_tick_, due != 0 ? due : next_tick_);
       if (next > until) break;
       now_ = std::max(now_, next);
-      if (stream != 0 && stream <= next_tick_) {
-        core_.stream(now_);
+      if (due != 0 && due <= next_tick_) {
+        stream(now_);
       } else {
         for (auto& [name, d] : daemons_)
           if (d.id != 0 && !silent_.count(name)) feed(d, protocol::Ping{++pings_});
-        core_.tick(now_);
+        tick();
         next_tick_ = now_ + 50 * kMs;
       }
     }
@@ -168,8 +177,8 @@ class Core : public ::testing::Test {
     const CommandResult can = core_.can_create();
     EXPECT_TRUE(can.ok()) << can.body;
     if (!can.ok()) return 0;
-    const CommandResult r = core_.add_experiment(
-        now_, core_.next_id(), scenario::parse_scenario_text(scenario, "scenario"), auto_start);
+    const CommandResult r = keep(core_.add_experiment(
+        now_, core_.next_id(), scenario::parse_scenario_text(scenario, "scenario"), auto_start));
     EXPECT_EQ(r.status, CommandStatus::kCreated) << r.body;
     return r.body["id"].get<int>();
   }
@@ -186,7 +195,7 @@ class Core : public ::testing::Test {
     const int id = create(two_agents(leader_loss, 20));
     ack<protocol::Assign>(a1);
     ack<protocol::Assign>(a2);
-    const CommandResult r = core_.start_experiment(now_, id);
+    const CommandResult r = start(id);
     EXPECT_EQ(r.status, CommandStatus::kOk) << r.body;
     ack<protocol::Start>(a1);
     ack<protocol::Start>(a2);
@@ -195,7 +204,7 @@ class Core : public ::testing::Test {
 
   std::int64_t now_ = 1000 * kS;
   std::int64_t next_tick_ = now_;
-  FakeTransport transport_;
+  SentLog sent_;
   FakeRecorder recorder_;
   ExperimentController core_;
   std::vector<json> events_;

@@ -53,7 +53,7 @@ TEST_F(LeaderLoss, UnderReferenceTheFollowerSwitchesToTheReferenceAndBackOnceIts
   ASSERT_EQ(events("leader_lost").size(), 1u);
   EXPECT_EQ(events("leader_lost")[0]["detail"]["policy"], "reference");
   // Re-ASSIGNed to the reference with the chain's offsets composed.
-  const auto assigns = transport_.to<protocol::Assign>(a2().endpoint);
+  const auto assigns = sent_.to<protocol::Assign>(a2().endpoint);
   ASSERT_EQ(assigns.size(), 2u);
   const protocol::Assign& to_ref = assigns[1].second;
   EXPECT_EQ(to_ref.leader_is_robot, 0);
@@ -83,7 +83,7 @@ TEST_F(LeaderLoss, UnderReferenceTheFollowerSwitchesToTheReferenceAndBackOnceIts
   // Converged (|e| < kLeaderBackError): back to following a1.
   feed(a1(), state(id, Mode::kRunning, 1.7, 0.01));
   run_for(50 * kMs);
-  const auto back = transport_.to<protocol::Assign>(a2().endpoint);
+  const auto back = sent_.to<protocol::Assign>(a2().endpoint);
   ASSERT_EQ(back.size(), sent_on_reference + 1);
   EXPECT_EQ(back.back().second.leader_is_robot, 1);
   EXPECT_EQ(back.back().second.leader_id, a1().id);
@@ -123,7 +123,7 @@ TEST_F(LeaderLoss, AFollowerRejoiningWhileItsLeaderIsLostIsAssignedToTheReferenc
   ASSERT_NE(hello(a2()), 0u);
   EXPECT_EQ(events("rejoined").size(), 1u);
   run_for(50 * kMs);
-  const auto assigns = transport_.to<protocol::Assign>(a2().endpoint);
+  const auto assigns = sent_.to<protocol::Assign>(a2().endpoint);
   ASSERT_EQ(assigns.size(), 1u);
   EXPECT_EQ(assigns[0].second.leader_name.str(), "reference");
   ack<protocol::Assign>(a2());

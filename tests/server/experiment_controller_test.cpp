@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <set>
 
 #include "tests/server/controller_fixture.h"
 
@@ -22,14 +23,14 @@ TEST_F(Core, AnExperimentGoesFromCreatedToRunningToFinished) {
   EXPECT_EQ(events("created")[0]["t_wall"], 1.7e9);
   // a1 is bound and assigned at once; a2's daemon is not here yet.
   ASSERT_EQ(count<protocol::Assign>(a1), 1u);
-  const protocol::Assign as1 = transport_.to<protocol::Assign>(a1.endpoint)[0].second;
+  const protocol::Assign as1 = sent_.to<protocol::Assign>(a1.endpoint)[0].second;
   EXPECT_EQ(as1.experiment, static_cast<std::uint32_t>(id));
   EXPECT_EQ(as1.leader_name.str(), "reference");
   EXPECT_EQ(as1.leader_is_robot, 0);
   Daemon& a2 = join("a2");
   run_for(50 * kMs);  // the tick binds a2 and assigns it: its leader a1 is bound
   ASSERT_EQ(count<protocol::Assign>(a2), 1u);
-  const protocol::Assign as2 = transport_.to<protocol::Assign>(a2.endpoint)[0].second;
+  const protocol::Assign as2 = sent_.to<protocol::Assign>(a2.endpoint)[0].second;
   EXPECT_EQ(as2.leader_is_robot, 1);
   EXPECT_EQ(as2.leader_id, a1.id);
   EXPECT_EQ(as2.leader_name.str(), "a1");
@@ -41,12 +42,12 @@ TEST_F(Core, AnExperimentGoesFromCreatedToRunningToFinished) {
   EXPECT_TRUE(recorder_.of<db::EventRecord>().empty());
 
   const std::int64_t started_at = now_;
-  const CommandResult r = core_.start_experiment(now_, id);
+  const CommandResult r = start(id);
   ASSERT_EQ(r.status, CommandStatus::kOk) << r.body;
   EXPECT_EQ(r.body["status"], "running");
   for (Daemon* d : {&a1, &a2}) {
     ASSERT_EQ(count<protocol::Start>(*d), 1u);
-    EXPECT_EQ(transport_.to<protocol::Start>(d->endpoint)[0].second.start_time_ns,
+    EXPECT_EQ(sent_.to<protocol::Start>(d->endpoint)[0].second.start_time_ns,
               started_at + kStartLeadNs);
   }
   EXPECT_EQ(core_.next_stream_ns(), started_at + kStartLeadNs);
@@ -57,7 +58,7 @@ TEST_F(Core, AnExperimentGoesFromCreatedToRunningToFinished) {
 
   // REFERENCE to a1 only (a2 follows a1): 50 Hz from t0.
   run_for(kStartLeadNs + kS);
-  const auto refs = transport_.to<protocol::Reference>(a1.endpoint);
+  const auto refs = sent_.to<protocol::Reference>(a1.endpoint);
   EXPECT_EQ(refs.size(), 51u);
   EXPECT_EQ(refs.front().second.t, 0.0);
   EXPECT_EQ(count<protocol::Reference>(a2), 0u);
@@ -65,7 +66,7 @@ TEST_F(Core, AnExperimentGoesFromCreatedToRunningToFinished) {
 
   // a1's STATE is relayed to a2 at once, and recorded as a sample.
   feed(a1, state(id, Mode::kRunning, 1.0));
-  const auto relayed = transport_.to<protocol::LeaderState>(a2.endpoint);
+  const auto relayed = sent_.to<protocol::LeaderState>(a2.endpoint);
   ASSERT_EQ(relayed.size(), 1u);
   EXPECT_EQ(relayed[0].second.leader_id, a1.id);
   EXPECT_EQ(relayed[0].second.t, 1.0);
@@ -83,19 +84,19 @@ TEST_F(Core, AnExperimentGoesFromCreatedToRunningToFinished) {
   EXPECT_EQ(events("link").size(), 2u);
   EXPECT_EQ(recorder_.of<db::StatusUpdate>().back().status, "finished");
   // Finished is final.
-  EXPECT_EQ(core_.start_experiment(now_, id).status, CommandStatus::kFinished);
-  EXPECT_EQ(core_.stop_experiment(now_, id).status, CommandStatus::kFinished);
+  EXPECT_EQ(start(id).status, CommandStatus::kFinished);
+  EXPECT_EQ(stop(id).status, CommandStatus::kFinished);
 }
 
 TEST_F(Core, StartWhileWaitingForDaemonsNamesThem) {
   join("a1");
   const int id = create();
-  const CommandResult r = core_.start_experiment(now_, id);
+  const CommandResult r = start(id);
   EXPECT_EQ(r.status, CommandStatus::kWaitingForDaemons);
   EXPECT_EQ(r.body["waiting_for"], json({"a1", "a2"}));  // a1 sent, not ACKed yet
   EXPECT_EQ(r.body["error"], "waiting for robot daemons: a1, a2");
   EXPECT_EQ(core_.next_stream_ns(), 0);
-  EXPECT_EQ(core_.start_experiment(now_, id + 1).status, CommandStatus::kNoSuchExperiment);
+  EXPECT_EQ(start(id + 1).status, CommandStatus::kNoSuchExperiment);
 }
 
 TEST_F(Core, AutoStartBeginsOnceEveryAgentIsAssigned) {
@@ -122,11 +123,39 @@ TEST_F(Core, AnAssignIsResentUntilItsAck) {
   EXPECT_EQ(events("assigned").size(), 1u);
 }
 
+// The core numbers the server's datagrams itself, as the socket's channel did: 1, 2, 3 ...
+// over every kind (WELCOME, PONG, ASSIGN, ESTOP, ESTOP_REPORT), a resend under a new number
+// that an ACK of the first send still completes.
+TEST_F(Core, NumbersEveryDatagramInOneSequenceAndEachResendAnew) {
+  Daemon& a1 = join("a1");             // WELCOME
+  const int id = create();             // ASSIGN
+  run_for(ReliableSender::kResendNs);  // PINGs answered (PONG), the ASSIGN resent
+  const auto assigns = sent_.to<protocol::Assign>(a1.endpoint);
+  ASSERT_EQ(assigns.size(), 2u);
+  EXPECT_GT(assigns[1].first, assigns[0].first);  // the resend numbered anew
+  EXPECT_EQ(assigns[1].second.experiment, assigns[0].second.experiment);
+  feed(a1, protocol::Ack{protocol::MsgType::kAssign, assigns[0].first, protocol::AckStatus::kOk});
+  EXPECT_EQ(core_.experiment(now_, id).body["agents"][0]["assigned"], true);
+  Daemon op = daemon("operator");
+  feed(op, protocol::Estop{}, protocol::kOperatorId);  // ESTOP to a1, ESTOP_REPORT to op
+  ASSERT_FALSE(sent_.sent.empty());
+  std::set<std::size_t> kinds;
+  for (std::size_t i = 0; i < sent_.sent.size(); ++i) {
+    EXPECT_EQ(sent_.sent[i].seq, i + 1) << "datagram " << i;
+    kinds.insert(sent_.sent[i].msg.index());
+  }
+  for (const protocol::Message& m :
+       {protocol::Message(protocol::Welcome{}), protocol::Message(protocol::Pong{}),
+        protocol::Message(protocol::Assign{}), protocol::Message(protocol::Estop{}),
+        protocol::Message(protocol::EstopReport{})})
+    EXPECT_TRUE(kinds.count(m.index())) << "a kind never sent: " << m.index();
+}
+
 TEST_F(Core, AnAssignNeverAnsweredGivesUpAndIsSentAfresh) {
   Daemon& a1 = join("a1");
   const int id = create();
   run_for(3200 * kMs);  // its link kept alive (PINGs) meanwhile
-  const auto sent = transport_.to<protocol::Assign>(a1.endpoint);
+  const auto sent = sent_.to<protocol::Assign>(a1.endpoint);
   ASSERT_GT(sent.size(), static_cast<std::size_t>(ReliableSender::kMaxTries));
   EXPECT_TRUE(events("assigned").empty());
   EXPECT_TRUE(events("refused").empty());  // no answer is not a refusal
@@ -152,7 +181,7 @@ TEST_F(Core, ARefusalIsRecordedAndKeepsTheExperimentFromStarting) {
   EXPECT_EQ(agent["refusal"], why);
   run_for(kS);
   EXPECT_EQ(count<protocol::Assign>(a1), 1u);  // not sent again
-  const CommandResult r = core_.start_experiment(now_, id);
+  const CommandResult r = start(id);
   EXPECT_EQ(r.status, CommandStatus::kRefusedByDaemon);
   EXPECT_EQ(r.body["refused"], "a1");
   EXPECT_EQ(r.body["reason"], why);
@@ -162,7 +191,7 @@ TEST_F(Core, StopEndsARunWithAControlledStop) {
   const int id = running();
   EXPECT_EQ(core_.can_create().status, CommandStatus::kBusy);
   run_for(kS);
-  const CommandResult r = core_.stop_experiment(now_, id);
+  const CommandResult r = stop(id);
   ASSERT_EQ(r.status, CommandStatus::kOk);
   EXPECT_EQ(r.body["status"], "stopped");
   EXPECT_EQ(r.body["stop_reason"], "request");
@@ -185,15 +214,15 @@ TEST_F(Core, TheStreamKeepsAbsoluteDeadlines) {
   const int id = running();
   const std::int64_t t0 = core_.next_stream_ns();
   const std::int64_t period = 20 * kMs;  // 50 Hz
-  core_.stream(t0);
+  stream(t0);
   EXPECT_EQ(core_.next_stream_ns(), t0 + period);
   // Called 7 ms late, the next deadline stays on the grid: no drift.
-  core_.stream(t0 + period + 7 * kMs);
+  stream(t0 + period + 7 * kMs);
   EXPECT_EQ(core_.next_stream_ns(), t0 + 2 * period);
   // A stall of 3.5 periods skips the deadlines it missed.
-  core_.stream(t0 + 2 * period + 70 * kMs);
+  stream(t0 + 2 * period + 70 * kMs);
   EXPECT_EQ(core_.next_stream_ns(), t0 + 6 * period);
-  const auto refs = transport_.to<protocol::Reference>(daemons_["a1"].endpoint);
+  const auto refs = sent_.to<protocol::Reference>(daemons_["a1"].endpoint);
   ASSERT_EQ(refs.size(), 3u);
   EXPECT_NEAR(refs[1].second.t, 0.027, 1e-9);  // the time it was sent, in experiment time
   EXPECT_EQ(refs[0].second.experiment, static_cast<std::uint32_t>(id));
@@ -218,24 +247,24 @@ TEST_F(Core, ADaemonRejoiningMidRunIsAssignedFromWhereItWasAndStartedAgain) {
   ASSERT_TRUE(probe_.has_value());
   EXPECT_EQ(probe_->old, old_endpoint);
   const ProbeRequest probe = *probe_;
-  core_.on_probe_result(now_, probe, OldDaemon::kGone);
+  probe_result(probe, OldDaemon::kGone);
   ASSERT_EQ(count<protocol::Welcome>(a2), 1u);
-  a2.id = transport_.to<protocol::Welcome>(a2.endpoint)[0].second.robot_id;
+  a2.id = sent_.to<protocol::Welcome>(a2.endpoint)[0].second.robot_id;
   EXPECT_EQ(a2.id, old_id);  // the name keeps its id
   ASSERT_EQ(events("rejoined").size(), 1u);
   EXPECT_EQ(events("rejoined")[0]["detail"]["restarted"], true);
   run_for(50 * kMs);
-  const auto assigns = transport_.to<protocol::Assign>(a2.endpoint);
+  const auto assigns = sent_.to<protocol::Assign>(a2.endpoint);
   ASSERT_EQ(assigns.size(), 1u);
   EXPECT_EQ(assigns[0].second.start_x, 2.5);  // from where it was last seen
   EXPECT_EQ(assigns[0].second.start_y, -1.0);
   EXPECT_EQ(assigns[0].second.start_theta, 0.3);
   ack<protocol::Assign>(a2);
   silent_.erase("a2");
-  const auto starts = transport_.to<protocol::Start>(a2.endpoint);
+  const auto starts = sent_.to<protocol::Start>(a2.endpoint);
   ASSERT_EQ(starts.size(), 1u);  // at once, with the experiment's own t0
   EXPECT_EQ(starts[0].second.start_time_ns,
-            transport_.to<protocol::Start>(daemons_["a1"].endpoint)[0].second.start_time_ns);
+            sent_.to<protocol::Start>(daemons_["a1"].endpoint)[0].second.start_time_ns);
   EXPECT_EQ(core_.experiment(now_, id).body["status"], "running");
 }
 
@@ -249,8 +278,8 @@ TEST_F(Core, AnotherProcessCannotTakeANameWhileItsHolderIsAlive) {
   const ProbeRequest probe = *probe_;
   EXPECT_EQ(hello(intruder), 0u);  // one probe per name at a time
   EXPECT_FALSE(probe_.has_value());
-  core_.on_probe_result(now_, probe, OldDaemon::kAlive);
-  const auto w = transport_.to<protocol::Welcome>(intruder.endpoint);
+  probe_result(probe, OldDaemon::kAlive);
+  const auto w = sent_.to<protocol::Welcome>(intruder.endpoint);
   ASSERT_EQ(w.size(), 1u);
   EXPECT_EQ(w[0].second.status, protocol::WelcomeStatus::kNameInUse);
   EXPECT_EQ(events("hello_refused").size(), 1u);
@@ -261,7 +290,7 @@ TEST_F(Core, DatagramsFromUnknownSendersAreRejected) {
   Daemon stranger = daemon("x");
   feed(stranger, protocol::Ping{1}, a1.id);  // a1's id from another endpoint
   const std::uint8_t junk[3] = {1, 2, 3};
-  core_.on_datagram(now_, a1.endpoint, junk);
+  datagram(a1.endpoint, junk);
   EXPECT_EQ(core_.rejected_datagrams(), 2u);
   EXPECT_EQ(count<protocol::Pong>(stranger), 0u);
 }
@@ -278,11 +307,11 @@ TEST_F(Core, AStoreThatFailsStopsTheRunAndNoneStartsUntilItRecords) {
   const int next = create();
   ack<protocol::Assign>(a1);
   ack<protocol::Assign>(a2);
-  EXPECT_EQ(core_.start_experiment(now_, next).status, CommandStatus::kStoreNotRecording);
+  EXPECT_EQ(start(next).status, CommandStatus::kStoreNotRecording);
   recorder_.store = db::StoreHealth{};
   run_for(50 * kMs);
   EXPECT_EQ(events("store_recovered").size(), 1u);
-  EXPECT_EQ(core_.start_experiment(now_, next).status, CommandStatus::kOk);
+  EXPECT_EQ(start(next).status, CommandStatus::kOk);
 }
 
 TEST_F(Core, ARobotPastTheDivergenceBoundStopsTheRun) {
