@@ -56,7 +56,7 @@ struct CommandResult {
 };
 
 // A command's outcome and what it emits.
-struct Commanded {
+struct [[nodiscard]] Commanded {
   CommandResult result;
   Outputs out;
 };

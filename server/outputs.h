@@ -30,7 +30,7 @@ struct ProbeRequest {
   std::uint32_t seq = 0;
 };
 
-struct Outputs {
+struct [[nodiscard]] Outputs {
   std::vector<Outgoing> datagrams;  // in the order of their seqs, to be sent in that order
   // {"type": "event", "t_wall", "experiment", "status", "t", "agent", "kind", "detail"}
   // (docs/api.md), in the order they happened.
