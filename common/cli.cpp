@@ -64,4 +64,9 @@ CLI::Validator number_in(double lo, double hi, std::string expected) {
   });
 }
 
+CLI::Option* repeatable(CLI::Option* option) {
+  return option->expected(1)->allow_extra_args(false)->multi_option_policy(
+      CLI::MultiOptionPolicy::TakeAll);
+}
+
 }  // namespace testbed::cli

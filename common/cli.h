@@ -44,4 +44,8 @@ CLI::Validator whole_in(long long lo, long long hi, std::string expected = "");
 // " (got 'VALUE')".
 CLI::Validator number_in(double lo, double hi, std::string expected);
 
+// Makes `option` repeatable the way every front end's list options are: one value after
+// each `--opt`, every occurrence kept in order. Returns `option`.
+CLI::Option* repeatable(CLI::Option* option);
+
 }  // namespace testbed::cli

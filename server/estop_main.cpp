@@ -47,24 +47,22 @@ void add_options(CLI::App& app, Options& o) {
          "--server", [&o](const std::string& v) { o.server = v; },
          "the server's UDP port (default 127.0.0.1:47800 when no --robot is given)")
       ->type_name("HOST:PORT");
-  app.add_option_function<std::vector<std::string>>(
-         "--robot",
-         [&o](const std::vector<std::string>& lists) {
-           for (const std::string& list : lists)
-             for (std::size_t start = 0; start <= list.size();) {
-               const std::size_t comma = std::min(list.find(',', start), list.size());
-               if (comma == start)
-                 throw cli::UsageError("--robot: empty HOST:PORT in '" + list + "'");
-               o.robots.push_back(list.substr(start, comma - start));
-               start = comma + 1;
-             }
-         },
-         "a daemon's UDP port, straight (works with the server gone); repeatable, or a "
-         "comma-separated list")
-      ->type_name("HOST:PORT[,HOST:PORT...]")
-      ->expected(1)
-      ->allow_extra_args(false)
-      ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll);
+  cli::repeatable(
+      app.add_option_function<std::vector<std::string>>(
+             "--robot",
+             [&o](const std::vector<std::string>& lists) {
+               for (const std::string& list : lists)
+                 for (std::size_t start = 0; start <= list.size();) {
+                   const std::size_t comma = std::min(list.find(',', start), list.size());
+                   if (comma == start)
+                     throw cli::UsageError("--robot: empty HOST:PORT in '" + list + "'");
+                   o.robots.push_back(list.substr(start, comma - start));
+                   start = comma + 1;
+                 }
+             },
+             "a daemon's UDP port, straight (works with the server gone); repeatable, or a "
+             "comma-separated list")
+          ->type_name("HOST:PORT[,HOST:PORT...]"));
   app.add_option("--key", o.key,
                  "the lab key, when the lab has one (the server's and daemons' --key): the ESTOP "
                  "is signed and the answers verified. Unsigned, a lab with a key drops it")

@@ -103,12 +103,10 @@ void add_options(CLI::App& app, Options& o) {
                  "exist, readable by its owner only. Default: testbed.token beside --db (in the "
                  "working directory for :memory:), made with a new random token if missing")
       ->type_name("FILE");
-  app.add_option("--allow-origin", o.allowed_origins,
-                 "also let pages from ORIGIN (http://host:port) open /ws (repeatable)")
-      ->type_name("ORIGIN")
-      ->expected(1)
-      ->allow_extra_args(false)
-      ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll);
+  cli::repeatable(
+      app.add_option("--allow-origin", o.allowed_origins,
+                     "also let pages from ORIGIN (http://host:port) open /ws (repeatable)")
+          ->type_name("ORIGIN"));
   app.add_option("--key", o.key,
                  "the lab key (readable by its owner only, at least 32 bytes): every UDP datagram "
                  "is signed and verified. Without it the server binds only loopback addresses")
@@ -171,7 +169,8 @@ int main(int argc, char** argv) {
   std::optional<db::Store> catalog;
   try {
     catalog.emplace(db::Store::open(o.db));
-    writer = std::make_unique<db::Writer>(o.db, db::WriterOptions{.max_page_count = o.db_max_pages});
+    writer =
+        std::make_unique<db::Writer>(o.db, db::WriterOptions{.max_page_count = o.db_max_pages});
   } catch (const db::DbError& e) {
     std::fprintf(stderr, "testbed-server: --db %s: %s\n", o.db.c_str(), e.what());
     return 1;
@@ -181,16 +180,16 @@ int main(int argc, char** argv) {
   std::shared_ptr<const server::AccessPolicy> access;
   std::string token;
   try {
-    const server::TokenFile tf = o.token_file.empty()
-                                     ? server::load_or_create_token(server::default_token_path(o.db))
-                                     : server::load_token(o.token_file);
+    const server::TokenFile tf =
+        o.token_file.empty() ? server::load_or_create_token(server::default_token_path(o.db))
+                             : server::load_token(o.token_file);
     token = tf.token;
     const std::string where = std::filesystem::absolute(tf.path).string();
     access = std::make_shared<const server::AccessPolicy>(
         server::AccessConfig{tf.token, where, o.allowed_origins});
     if (!o.quiet)
-      std::fprintf(stderr, "testbed-server: token in %s%s (changes over HTTP need it)\n", where.c_str(),
-                   tf.created ? ", new" : "");
+      std::fprintf(stderr, "testbed-server: token in %s%s (changes over HTTP need it)\n",
+                   where.c_str(), tf.created ? ", new" : "");
   } catch (const server::TokenError& e) {
     std::fprintf(stderr, "testbed-server: %s\n", e.what());
     return 1;
@@ -224,7 +223,8 @@ int main(int argc, char** argv) {
     store_api.emplace(server::StoreApi{io, queries, o.db, *writer, *hub});
     server::add_store_routes(router, *store_api);
     server::add_scenario_routes(router, o.scenarios, &queries);
-    const server::StaticFiles web{o.web, std::filesystem::path(o.web) / "node_modules" / "uplot" / "dist"};
+    const server::StaticFiles web{o.web,
+                                  std::filesystem::path(o.web) / "node_modules" / "uplot" / "dist"};
     if (const std::string missing = server::check_static_files(web); !missing.empty() && !o.quiet)
       std::fprintf(stderr, "testbed-server: %s\n", missing.c_str());
     server::add_static_routes(router, web);
@@ -235,11 +235,12 @@ int main(int argc, char** argv) {
     hub->on_event([weak = std::weak_ptr(telemetry)](const nlohmann::json& event) {
       if (const auto t = weak.lock()) t->publish_event(event);
     });
-    router.upgrade("/ws", server::guard_upgrade(access, server::websocket_upgrade_handler(telemetry)));
+    router.upgrade("/ws",
+                   server::guard_upgrade(access, server::websocket_upgrade_handler(telemetry)));
     server::add_telemetry_routes(router, telemetry, [&](auto& a) { hub->state_arrivals(a); });
     router.guard(server::route_guard(access));
-    http.emplace(io, asio::ip::tcp::endpoint(addr, static_cast<unsigned short>(o.http_port)), router,
-                 server::HttpLimits{}, &queries);
+    http.emplace(io, asio::ip::tcp::endpoint(addr, static_cast<unsigned short>(o.http_port)),
+                 router, server::HttpLimits{}, &queries);
   } catch (const server::BindError& e) {  // a port taken, most often by another server
     std::fprintf(stderr, "testbed-server: %s\n", e.what());
     return 1;
@@ -254,7 +255,8 @@ int main(int argc, char** argv) {
       std::fprintf(stderr, "testbed-server: store %s: %lld experiments%s\n", o.db.c_str(),
                    static_cast<long long>(catalog->count_experiments()),
                    aborted ? (", " + std::to_string(aborted) +
-                              " left unfinished by a previous server marked aborted").c_str()
+                              " left unfinished by a previous server marked aborted")
+                                 .c_str()
                            : "");
   } catch (const db::DbError& e) {
     std::fprintf(stderr, "testbed-server: --db %s: %s\n", o.db.c_str(), e.what());

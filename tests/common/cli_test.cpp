@@ -28,10 +28,7 @@ Parsed run(std::vector<std::string> args) {
   app.add_option("--port", r.port, "a port")->check(whole_in(0, 65535, "expected a port 0..65535"));
   app.add_option("--rate", r.rate, "a rate")
       ->check(number_in(1, 100, "expected a rate in [1, 100] Hz"));
-  app.add_option("--item", r.list, "repeatable")
-      ->expected(1)
-      ->allow_extra_args(false)
-      ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll);
+  cli::repeatable(app.add_option("--item", r.list, "repeatable"));
   args.insert(args.begin(), "testbed-x");
   std::vector<char*> argv;
   for (std::string& a : args) argv.push_back(a.data());
